@@ -1,0 +1,64 @@
+//! prox-mc: Monte Carlo robustness analysis and gain tuning of spacecraft 6-DOF proximity
+//! control, after "Adaptive finite-time 6-DOF control of satellite proximation with
+//! non-cooperative target" (see `../shared/paper/`).
+//!
+//! Layers, imports pointing downward only: physics and control (`dynamics`, `control`,
+//! `integrate`, `metrics`), scenario and sim (`scenario`, `sim`), orchestration
+//! (`nominal`), edges (`config`, `sink`, `report`; the CLI lives in `main.rs`).
+
+/// Campaign files: raw YAML structs and their validation.
+pub mod config;
+/// The AFT (eqs. 23-30) and PD-type H-infinity controllers and their gain validation.
+pub mod control;
+/// Rigid-body truth model (eqs. 1-8), relative errors (13-16), disturbances.
+pub mod dynamics;
+/// Fixed-step RK4 over copyable states.
+pub mod integrate;
+/// Online settling, steady-state and effort metrics.
+pub mod metrics;
+/// `prox-mc sim`: the nominal scenario with every controller, and its outputs.
+pub mod nominal;
+/// Printed tables and the paper's published values.
+pub mod report;
+/// The concrete inputs of one run and the simulation options.
+pub mod scenario;
+/// The closed loop: fly one scenario with one controller into a `RunRecord`.
+pub mod sim;
+/// Parquet output and the output directory.
+pub mod sink;
+
+/// Every failure a command can end in, each with its documented exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Config(#[from] config::ConfigError),
+    #[error(transparent)]
+    Output(#[from] sink::OutputError),
+}
+
+/// Exit codes, as documented in `--help` and the README.
+pub mod exit {
+    /// done, every gate passed
+    pub const OK: u8 = 0;
+    /// a gate failed
+    pub const GATE_FAILED: u8 = 1;
+    /// invalid input or usage
+    pub const INVALID: u8 = 2;
+    /// I/O failure
+    pub const IO: u8 = 3;
+    /// internal failure
+    pub const INTERNAL: u8 = 4;
+}
+
+impl Error {
+    /// The exit code this failure maps to.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Self::Config(config::ConfigError::Read { .. }) => exit::INVALID,
+            Self::Config(_) => exit::INVALID,
+            Self::Output(sink::OutputError::NotEmpty(_) | sink::OutputError::NotADirectory(_)) => exit::INVALID,
+            Self::Output(sink::OutputError::Io { .. }) => exit::IO,
+            Self::Output(sink::OutputError::Parquet { .. }) => exit::INTERNAL,
+        }
+    }
+}

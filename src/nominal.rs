@@ -1,0 +1,42 @@
+//! `prox-mc sim`: fly a campaign file's nominal scenario with every listed controller,
+//! write runs.parquet and trace.parquet, and return the Table 2-shaped report.
+
+use crate::config::{self, Campaign};
+use crate::sim::{RunRecord, Trace, fly_observed};
+use crate::sink::{self, OutputDir};
+
+use crate::Error;
+use std::path::{Path, PathBuf};
+
+/// What `prox-mc sim` produced.
+pub struct SimOutcome {
+    pub campaign: Campaign,
+    pub records: Vec<RunRecord>,
+    pub table: String,
+    pub out_dir: PathBuf,
+}
+
+/// Fly the nominal scenario of every controller of `campaign`, with a trace.
+pub fn fly_nominal(campaign: &Campaign) -> (Vec<RunRecord>, Trace) {
+    let mut trace = Trace::new(campaign.trace_every());
+    let records = campaign
+        .controllers
+        .iter()
+        .map(|spec| fly_observed(0, &campaign.scenario, spec, &campaign.sim, &mut trace))
+        .collect();
+    (records, trace)
+}
+
+/// Validate `file`, check the output directory, fly, write. `out` defaults to
+/// `results/<name>/`. Nothing is written when the file is invalid or the directory is
+/// not empty without `force`.
+pub fn run(file: &Path, out: Option<&Path>, force: bool) -> Result<SimOutcome, Error> {
+    let campaign = config::load(file)?;
+    let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| Path::new("results").join(&campaign.name));
+    let dir = OutputDir::prepare(&out_dir, force)?;
+    let (records, trace) = fly_nominal(&campaign);
+    dir.write_frame("runs.parquet", sink::runs_frame(&records))?;
+    dir.write_frame("trace.parquet", sink::trace_frame(&trace.rows))?;
+    let table = crate::report::sim_table(&campaign, &records, &trace.rows);
+    Ok(SimOutcome { campaign, records, table, out_dir: dir.path().to_path_buf() })
+}

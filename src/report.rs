@@ -1,0 +1,126 @@
+//! Human-readable results: the Table 2/3-shaped comparison printed by `prox-mc sim`.
+
+use crate::config::Campaign;
+use crate::control::ControllerKind;
+use crate::dynamics::DisturbanceModel;
+use crate::metrics::ErrorObserver;
+use crate::sim::{ERROR_NAMES, RunRecord, RunStatus, TraceRow};
+
+/// One published entry: convergence time [s] and precision, in the error's unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Published {
+    pub time_s: f64,
+    pub precision: f64,
+}
+
+/// The paper's Table 2 (Case 1, state-dependent) or Table 3 (Case 2, bounded) for one
+/// controller, in the order of [`ERROR_NAMES`].
+pub fn published(model: DisturbanceModel, kind: ControllerKind) -> [Published; 4] {
+    let p = |time_s, precision| Published { time_s, precision };
+    match (model, kind) {
+        (DisturbanceModel::StateDependent, ControllerKind::Aft) => {
+            [p(11.0, 5e-3), p(16.0, 2e-3), p(12.0, 0.09), p(13.0, 0.05)]
+        }
+        (DisturbanceModel::StateDependent, ControllerKind::PdHinf) => {
+            [p(23.0, 9e-3), p(18.0, 5e-3), p(15.0, 0.30), p(14.0, 0.20)]
+        }
+        (DisturbanceModel::Bounded, ControllerKind::Aft) => {
+            [p(12.0, 5e-3), p(16.0, 2e-3), p(11.0, 0.09), p(13.0, 0.05)]
+        }
+        (DisturbanceModel::Bounded, ControllerKind::PdHinf) => {
+            [p(22.0, 0.01), p(18.0, 9e-3), p(12.0, 0.30), p(18.0, 0.12)]
+        }
+    }
+}
+
+/// Units of the errors, in the order of [`ERROR_NAMES`].
+pub const ERROR_UNITS: [&str; 4] = ["-", "rad/s", "m", "m/s"];
+
+fn sci(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if (1e-2..1e3).contains(&x.abs()) {
+        format!("{x:.3}")
+    } else {
+        format!("{x:.2e}")
+    }
+}
+
+/// [s] When error `i` of `kind` last entered `max_i |e_i| < band`, read from the trace
+/// (so resolved to the trace spacing); `None` if it is not below the band at the end.
+pub fn time_to_band(trace: &[TraceRow], kind: ControllerKind, i: usize, band: f64) -> Option<f64> {
+    let mut obs = ErrorObserver::new(band, f64::INFINITY);
+    let mut seen = false;
+    for r in trace.iter().filter(|r| r.controller == kind) {
+        let e = [r.q_e, r.w_e, r.r_e, r.v_e][i];
+        obs.sample(r.t_s, &e.into());
+        seen = true;
+    }
+    if seen { obs.finish().settle_s } else { None }
+}
+
+/// The sim table: for each error, its band, and per controller the settling time against
+/// the band, the steady-state peak over the final window, the time to reach the paper's
+/// stated precision for that controller (from the trace), and the paper's published time
+/// and precision. Markdown, so that the README can carry it verbatim.
+pub fn sim_table(campaign: &Campaign, records: &[RunRecord], trace: &[TraceRow]) -> String {
+    let model = campaign.scenario.disturbance.model;
+    let table_no = match model {
+        DisturbanceModel::StateDependent => "Table 2, Case 1",
+        DisturbanceModel::Bounded => "Table 3, Case 2",
+    };
+    let b = &campaign.sim.bands;
+    let bands = [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s];
+    let mut out = String::new();
+    let mut header = String::from("| error | unit | band |");
+    let mut rule = String::from("|---|---|---|");
+    for r in records {
+        let l = r.controller.label();
+        header +=
+            &format!(" {l} settle [s] | {l} steady peak | {l} to paper precision [s] | paper {l} [s, precision] |");
+        rule += "---:|---:|---:|---:|";
+    }
+    out += &format!("{header}\n{rule}\n");
+    for (i, name) in ERROR_NAMES.iter().enumerate() {
+        let mut line = format!("| {name} | {} | {} |", ERROR_UNITS[i], sci(bands[i]));
+        for r in records {
+            let p = published(model, r.controller)[i];
+            let paper = format!("{}, {}", p.time_s, sci(p.precision));
+            let fmt_settle = |s: Option<f64>| s.map_or("not settled".to_string(), |s| format!("{s:.2}"));
+            match &r.metrics {
+                Some(m) => {
+                    let e = &m.errors[i];
+                    let to_paper = fmt_settle(time_to_band(trace, r.controller, i, p.precision));
+                    line += &format!(" {} | {} | {to_paper} | {paper} |", fmt_settle(e.settle_s), sci(e.steady_peak));
+                }
+                None => line += &format!(" diverged | - | - | {paper} |"),
+            }
+        }
+        out += &format!("{line}\n");
+    }
+    out += &format!(
+        "\nsettle: last entry into max_i |e_i| < band, to the end of the {} s horizon; steady peak: max_i |e_i| over the final {} s; to paper precision: the same with the paper's precision for that controller as the band, read from the trace ({} s spacing). Paper columns: {table_no}.\n",
+        campaign.sim.horizon_s, campaign.sim.final_window_s, campaign.trace_step_s
+    );
+    for r in records {
+        match (&r.status, &r.metrics) {
+            (RunStatus::Diverged { at_s, reason }, _) => {
+                out += &format!("{}: diverged at {at_s:.3} s: {reason}\n", r.controller.label());
+            }
+            (RunStatus::Ok, Some(m)) => {
+                let e = &m.effort;
+                out += &format!(
+                    "{}: force impulse {} N s, torque impulse {} N m s, peak |f| {} N, peak |tau| {} N m, delta-v {} m/s\n",
+                    r.controller.label(),
+                    sci(e.force_impulse_ns),
+                    sci(e.torque_impulse_nms),
+                    sci(e.force_peak_n),
+                    sci(e.torque_peak_nm),
+                    sci(e.delta_v_m_s)
+                );
+            }
+            (RunStatus::Ok, None) => {}
+        }
+    }
+    out
+}

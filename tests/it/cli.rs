@@ -1,0 +1,160 @@
+//! The `prox-mc` binary: outputs, overwrite protection, invalid input and exit codes.
+
+use super::common::{campaign, read, repo};
+use polars::prelude::*;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn prox_mc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_prox-mc")).args(args).current_dir(repo()).output().unwrap()
+}
+
+fn read_parquet(path: &Path) -> DataFrame {
+    ParquetReader::new(std::fs::File::open(path).unwrap()).finish().unwrap()
+}
+
+#[test]
+fn sim_writes_the_contract_columns_and_refuses_to_overwrite() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("case1");
+    let o = out.to_str().unwrap();
+    let run = prox_mc(&["sim", "campaigns/paper_case1.yaml", "--out", o]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("| q_e |") && stdout.contains("paper AFT"), "{stdout}");
+
+    let runs = read_parquet(&out.join("runs.parquet"));
+    assert_eq!(runs.height(), 2);
+    let mut expected = vec!["run", "controller", "status", "diverged_at_s"];
+    let per_error: Vec<String> = ["q_e", "w_e", "r_e", "v_e"]
+        .iter()
+        .flat_map(|e| ["settle_s", "steady_peak", "steady_rms"].map(|s| format!("{e}_{s}")))
+        .collect();
+    expected.extend(per_error.iter().map(String::as_str));
+    expected.extend(["force_impulse_ns", "torque_impulse_nms", "force_peak_n", "torque_peak_nm", "delta_v_m_s"]);
+    let names: Vec<&str> = runs.get_column_names().iter().map(|s| s.as_str()).collect();
+    for col in &expected {
+        assert!(names.contains(col), "runs.parquet lacks {col}: {names:?}");
+    }
+    assert_eq!(runs.column("run").unwrap().dtype(), &DataType::UInt64);
+    assert_eq!(runs.column("controller").unwrap().dtype(), &DataType::String);
+    assert_eq!(runs.column("q_e_settle_s").unwrap().dtype(), &DataType::Float64);
+    let ctrl_col = runs.column("controller").unwrap().str().unwrap().clone();
+    let ctrl: Vec<_> = (0..ctrl_col.len()).map(|i| ctrl_col.get(i).unwrap()).collect();
+    assert_eq!(ctrl, ["aft", "pd_hinf"]);
+
+    // The file holds exactly what the library computes.
+    let c = campaign("paper_case1.yaml");
+    let (records, trace) = prox_mc::nominal::fly_nominal(&c);
+    let peaks: Vec<f64> = runs.column("r_e_steady_peak").unwrap().f64().unwrap().into_no_null_iter().collect();
+    assert_eq!(peaks, records.iter().map(|r| r.metrics.unwrap().errors[2].steady_peak).collect::<Vec<_>>());
+
+    let tr = read_parquet(&out.join("trace.parquet"));
+    assert_eq!(tr.height(), trace.rows.len());
+    assert_eq!(tr.height(), 2 * 4001);
+    for col in [
+        "t_s",
+        "controller",
+        "q_e_1",
+        "w_e_3",
+        "r_e_2",
+        "v_e_1",
+        "f_3",
+        "tau_1",
+        "chi",
+        "theta_hat_6",
+        "m_hat",
+        "c2_hat",
+    ] {
+        assert!(tr.column(col).is_ok(), "trace.parquet lacks {col}");
+    }
+    assert_eq!(tr.column("chi").unwrap().null_count(), 4001, "chi is null for PD-H-infinity only");
+
+    // A second run into the same directory is refused, and changes nothing.
+    let before = std::fs::read(out.join("runs.parquet")).unwrap();
+    let again = prox_mc(&["sim", "campaigns/paper_case1.yaml", "--out", o]);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    assert_eq!(std::fs::read(out.join("runs.parquet")).unwrap(), before);
+    let forced = prox_mc(&["sim", "campaigns/paper_case1.yaml", "--out", o, "--force"]);
+    assert!(forced.status.success());
+    let leftovers: Vec<_> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(leftovers.len(), 2, "only the two parquet files, no temporaries: {leftovers:?}");
+}
+
+/// Apply `edit` to paper case 1, run `sim` on it, and expect exit code 2, a message
+/// containing every `needle`, and no output directory.
+fn rejects(edit: impl Fn(String) -> String, needles: &[&str]) {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = read(&repo().join("campaigns/paper_case1.yaml"));
+    let edited = edit(text.clone());
+    assert_ne!(edited, text, "the edit did not apply");
+    let file = tmp.path().join("bad.yaml");
+    std::fs::write(&file, edited).unwrap();
+    let out = tmp.path().join("out");
+    let o = prox_mc(&["sim", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    for needle in needles {
+        assert!(stderr.contains(needle), "message lacks {needle:?}:\n{stderr}");
+    }
+    assert!(!out.exists(), "an invalid file must write nothing");
+}
+
+#[test]
+fn invalid_files_are_rejected_with_exit_code_2_and_nothing_written() {
+    // A wrong-typed key, with its position.
+    rejects(|t| t.replacen("mass_kg: 200.0", "mass_kg: heavy", 1), &["mass_kg", "line 7"]);
+    // An unknown key, with its position.
+    rejects(
+        |t| t.replacen("  rate_rad_s: [0.0, 0.0, 0.0]", "  rate_rad_s: [0.0, 0.0, 0.0]\n  colour: red", 1),
+        &["colour", "line 16 column 3"],
+    );
+    rejects(|t| t.replacen("  horizon_s: 40.0", "  horizon_s: 40.0\n  horizon: 40.0", 1), &["horizon"]);
+    // A negative mass.
+    rejects(|t| t.replacen("mass_kg: 200.0", "mass_kg: -200.0", 1), &["chaser.mass_kg", "-200", "> 0"]);
+    // A non-positive-definite inertia.
+    rejects(
+        |t| t.replacen("[75.0, -28.1, -28.1]", "[-75.0, -28.1, -28.1]", 1),
+        &["chaser.inertia_kgm2", "not symmetric"],
+    );
+    rejects(
+        |t| {
+            t.replace(
+                "    - [75.0, -28.1, -28.1]\n    - [-28.1, 75.0, -28.1]\n    - [-28.1, -28.1, 75.0]",
+                "    - [10.0, 20.0, 0.0]\n    - [20.0, 10.0, 0.0]\n    - [0.0, 0.0, 10.0]",
+            )
+        },
+        &["chaser.inertia_kgm2", "not positive definite"],
+    );
+    rejects(
+        |t| t.replacen("[50.0, 0.0, 0.0]", "[600.0, 0.0, 0.0]", 1),
+        &["target.inertia_kgm2", "triangle inequality"],
+    );
+    // Theorem 1 conditions.
+    rejects(|t| t.replacen("alpha: 0.6", "alpha: 1.2", 1), &["controllers.aft.gains.alpha", "1.2", "< 1"]);
+    rejects(|t| t.replacen("b1: 1.0", "b1: 0.5", 1), &["controllers.aft.gains.b1*b2", "0.5", ">= 1"]);
+    // A step beyond the RK4 stability limit of the stiffest adaptive law.
+    rejects(|t| t.replacen("step_s: 0.001", "step_s: 0.004", 1), &["sim.step_s", "stability limit", "eps1"]);
+    // Several problems are all reported at once.
+    rejects(
+        |t| t.replacen("mass_kg: 200.0", "mass_kg: 0.0", 1).replacen("q_e: 5.0e-3", "q_e: -1.0", 1),
+        &["chaser.mass_kg", "bands.q_e"],
+    );
+    // The empty file and a missing section.
+    rejects(|_| String::from("\n"), &["empty"]);
+    rejects(|t| t.replacen("bands:", "bandz:", 1), &["bandz"]);
+}
+
+#[test]
+fn usage_errors_exit_2_and_help_documents_the_exit_codes() {
+    assert_eq!(prox_mc(&["sim"]).status.code(), Some(2));
+    assert_eq!(prox_mc(&["fly", "x.yaml"]).status.code(), Some(2));
+    let missing = prox_mc(&["sim", "no/such/file.yaml", "--out", "/nonexistent/never"]);
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no/such/file.yaml"));
+    let help = String::from_utf8_lossy(&prox_mc(&["--help"]).stdout).to_string();
+    for code in ["0  done", "1  a threshold gate failed", "2  invalid input", "3  I/O failure"] {
+        assert!(help.contains(code), "--help lacks exit code line {code:?}");
+    }
+}

@@ -1,0 +1,108 @@
+//! The closed loop: step halving, divergence handling, and the README's tables.
+
+use super::common::{campaign, read, repo};
+use prox_mc::control::{ControllerSpec, PdHinfGains};
+use prox_mc::nominal::fly_nominal;
+use prox_mc::sim::{ERROR_NAMES, RunStatus, fly};
+
+#[test]
+fn halving_the_step_leaves_the_metrics_unchanged() {
+    for file in ["paper_case1.yaml", "paper_case2.yaml"] {
+        let c = campaign(file);
+        let mut half = c.sim;
+        half.step_s /= 2.0;
+        for spec in &c.controllers {
+            let a = fly(0, &c.scenario, spec, &c.sim);
+            let b = fly(0, &c.scenario, spec, &half);
+            let (ma, mb) = (a.metrics.unwrap(), b.metrics.unwrap());
+            for (i, name) in ERROR_NAMES.iter().enumerate() {
+                let (ea, eb) = (ma.errors[i], mb.errors[i]);
+                let who = format!("{file} {} {name}", spec.kind().name());
+                for (stat, x, y) in
+                    [("steady_peak", ea.steady_peak, eb.steady_peak), ("steady_rms", ea.steady_rms, eb.steady_rms)]
+                {
+                    assert!((x - y).abs() <= 5e-3 * y.abs(), "{who} {stat}: {x:e} at 1 ms vs {y:e} at 0.5 ms");
+                }
+                match (ea.settle_s, eb.settle_s) {
+                    (Some(x), Some(y)) => assert!((x - y).abs() < 0.05, "{who} settle_s: {x} vs {y}"),
+                    (None, None) => {}
+                    other => panic!("{who} settle_s differs in kind: {other:?}"),
+                }
+            }
+            let (fa, fb) = (ma.effort, mb.effort);
+            for (x, y) in [
+                (fa.force_impulse_ns, fb.force_impulse_ns),
+                (fa.torque_impulse_nms, fb.torque_impulse_nms),
+                (fa.delta_v_m_s, fb.delta_v_m_s),
+            ] {
+                assert!((x - y).abs() <= 5e-3 * y.abs(), "{file} effort {x} vs {y}");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_wrong_sign_gain_diverges_without_panicking() {
+    let c = campaign("paper_case1.yaml");
+    let spec = ControllerSpec::PdHinf { gains: PdHinfGains { kp1: -500.0, ..Default::default() } };
+    assert!(!spec.violations().is_empty(), "validation would have refused it");
+    let r = fly(7, &c.scenario, &spec, &c.sim);
+    assert_eq!(r.run, 7);
+    match &r.status {
+        RunStatus::Diverged { at_s, reason } => {
+            assert!(*at_s > 0.0 && *at_s < c.sim.horizon_s, "{at_s}");
+            assert!(reason.contains("exceeds the sanity bound"), "{reason}");
+        }
+        RunStatus::Ok => panic!("a destabilising gain did not diverge"),
+    }
+    assert!(r.metrics.is_none());
+    // A non-finite state (here a NaN gain) is caught too.
+    let spec = ControllerSpec::PdHinf { gains: PdHinfGains { kd2: f64::NAN, ..Default::default() } };
+    let r = fly(0, &c.scenario, &spec, &c.sim);
+    assert!(
+        matches!(r.status, RunStatus::Diverged { at_s, ref reason } if at_s < 0.01 && reason.contains("non-finite")),
+        "{:?}",
+        r.status
+    );
+}
+
+#[test]
+fn the_aft_controller_does_not_use_the_true_parameters() {
+    // Changing the true inertia, target inertia and mass changes the flight, but the AFT
+    // command at t = 0 depends only on the measurement: the two runs start identically.
+    use prox_mc::control::{Aft, Controller};
+    use prox_mc::dynamics::{Inertia, relative_errors};
+    use prox_mc::sim::ClosedLoop;
+    let c = campaign("paper_case1.yaml");
+    let mut other = c.scenario;
+    other.chaser.mass_kg *= 3.0;
+    other.chaser.inertia = Inertia::new(c.scenario.chaser.inertia.matrix() * 2.0).unwrap();
+    other.target.inertia = Inertia::new(c.scenario.target.inertia.matrix() * 0.5).unwrap();
+    let aft = Aft::new(Default::default(), Default::default(), c.scenario.docking_offset_t_m);
+    let e = relative_errors(&c.scenario.chaser0, &c.scenario.target0, &c.scenario.docking_offset_t_m);
+    let m = ClosedLoop::<Aft>::measure(0.0, &c.scenario.chaser0, &e);
+    let a = aft.initial();
+    let w1 = aft.command(&m, &a, &mut a.clone());
+    let e2 = relative_errors(&other.chaser0, &other.target0, &other.docking_offset_t_m);
+    let w2 = aft.command(&ClosedLoop::<Aft>::measure(0.0, &other.chaser0, &e2), &a, &mut a.clone());
+    assert_eq!(w1, w2);
+    let spec = c.controllers[0];
+    assert_ne!(fly(0, &c.scenario, &spec, &c.sim), fly(0, &other, &spec, &c.sim));
+}
+
+/// The README carries each paper case's table between markers; it must be what the
+/// binary prints today.
+#[test]
+fn readme_tables_match_what_sim_prints() {
+    let readme = read(&repo().join("README.md"));
+    for name in ["paper_case1", "paper_case2"] {
+        let c = campaign(&format!("{name}.yaml"));
+        let (records, trace) = fly_nominal(&c);
+        let table = prox_mc::report::sim_table(&c, &records, &trace.rows);
+        let start = format!("<!-- sim:{name} -->\n");
+        let begin = readme.find(&start).unwrap_or_else(|| panic!("README lacks the {name} table marker")) + start.len();
+        let end = begin + readme[begin..].find("<!-- /sim -->").expect("closing marker");
+        let body = readme[begin..end].trim().trim_start_matches("```text").trim_end_matches("```").trim();
+        assert_eq!(body, table.trim(), "README table for {name} is stale: rerun `prox-mc sim campaigns/{name}.yaml`");
+    }
+}

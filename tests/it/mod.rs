@@ -1,0 +1,4 @@
+mod cli;
+mod closed_loop;
+mod common;
+mod physics;

@@ -1,0 +1,3 @@
+//! Integration tests, one binary (linking polars once).
+
+mod it;
