@@ -51,7 +51,7 @@ controllers:
       b1: 1.0                         # theta_hat law (25); b1 b2 >= 1
       b2: 1.0                         # theta_hat leakage
       delta1: 100.0                   # m_hat law (26); delta1 delta2 >= 1
-      delta2: 10.0                    # m_hat leakage
+      delta2: 10.0                    # m_hat leakage; delta1 delta2 = 1000/s also sets the RK4 step limit
       beta1: 0.5                      # vartheta_hat law (27); beta1 beta3 >= 1
       beta2: 10.0                     # tanh slope on w_e, eqs. (23), (27)
       beta3: 20.0                     # vartheta_hat leakage

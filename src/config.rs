@@ -497,7 +497,11 @@ fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
     }
     for spec in &controllers {
         for v in spec.violations() {
-            c.fail(&format!("controllers.{}.gains.{}", spec.kind().name(), v.field), v.value, v.rule);
+            c.fail(
+                &format!("controllers.{}.gains.{}", spec.kind().name(), v.field),
+                v.value,
+                format!("must be {}", v.rule),
+            );
         }
     }
 

@@ -132,7 +132,7 @@ impl AftGains {
     /// [s] The RK4 stability limit set by the stiffest linear leakage term of the adaptive
     /// laws (25)-(30), and a description of that law. The leakage rates are `b1 b2`,
     /// `delta1 delta2`, `beta1 beta3`, `beta4 beta6`, `eps1` and `eps5` [1/s]; with the
-    /// paper's gains the `c1`/`c2` laws (eps = 1000/s) limit the step to about 2.79 ms.
+    /// paper's gains the `m`, `c1` and `c2` laws (all 1000/s) limit the step to 2.785 ms.
     pub fn max_stable_step(&self) -> (f64, String) {
         let laws = [
             (self.b1 * self.b2, "eq. (25) theta_hat leakage b1*b2"),
@@ -142,8 +142,11 @@ impl AftGains {
             (self.eps1, "eq. (29) c1_hat leakage eps1"),
             (self.eps5, "eq. (30) c2_hat leakage eps5"),
         ];
-        let (rate, law) = laws.iter().fold(laws[0], |a, b| if b.0 > a.0 { *b } else { a });
-        (RK4_REAL_AXIS_LIMIT / rate, format!("{law} = {rate} 1/s"))
+        // Every law at the largest rate is named: with the paper's gains delta1 delta2,
+        // eps1 and eps5 all equal 1000/s.
+        let rate = laws.iter().map(|l| l.0).fold(f64::NEG_INFINITY, f64::max);
+        let stiffest: Vec<&str> = laws.iter().filter(|l| l.0 == rate).map(|l| l.1).collect();
+        (RK4_REAL_AXIS_LIMIT / rate, format!("{} = {rate} 1/s", stiffest.join(", ")))
     }
 }
 
@@ -294,7 +297,9 @@ mod tests {
     fn stability_limit_comes_from_the_stiffest_leakage() {
         let (h, law) = AftGains::default().max_stable_step();
         assert!((h - 2.785293563405282e-3).abs() < 1e-12);
-        assert!(law.contains("eps1") || law.contains("delta1"), "{law}");
+        for name in ["delta1*delta2", "eps1", "eps5"] {
+            assert!(law.contains(name), "{law}");
+        }
         let (h, law) = AftGains { eps5: 4000.0, ..Default::default() }.max_stable_step();
         assert!((h - RK4_REAL_AXIS_LIMIT / 4000.0).abs() < 1e-15);
         assert!(law.contains("eps5"));

@@ -116,6 +116,10 @@ fn invalid_files_are_rejected_with_exit_code_2_and_nothing_written() {
     // A non-positive-definite inertia.
     rejects(
         |t| t.replacen("[75.0, -28.1, -28.1]", "[-75.0, -28.1, -28.1]", 1),
+        &["chaser.inertia_kgm2", "not positive definite"],
+    );
+    rejects(
+        |t| t.replacen("[75.0, -28.1, -28.1]", "[75.0, -20.0, -28.1]", 1),
         &["chaser.inertia_kgm2", "not symmetric"],
     );
     rejects(
