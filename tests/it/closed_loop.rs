@@ -106,3 +106,17 @@ fn readme_tables_match_what_sim_prints() {
         assert_eq!(body, table.trim(), "README table for {name} is stale: rerun `prox-mc sim campaigns/{name}.yaml`");
     }
 }
+
+#[test]
+fn flying_a_run_does_not_allocate() {
+    // The whole 40 s run, 40,000 RK4 steps with the metrics, for both controllers.
+    let c = campaign("paper_case1.yaml");
+    for spec in &c.controllers {
+        let (record, allocations) = crate::alloc_counter::count(|| fly(0, &c.scenario, spec, &c.sim));
+        assert_eq!(record.status, RunStatus::Ok);
+        assert_eq!(allocations, 0, "{} allocated {allocations} times", spec.kind().name());
+    }
+    // The counter does count: a trace stores rows.
+    let (_, allocations) = crate::alloc_counter::count(|| fly_nominal(&c));
+    assert!(allocations > 0);
+}
