@@ -517,6 +517,10 @@ fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
         } else if (n - n.round()).abs() > 1e-6 * n.max(1.0) || n.round() < 1.0 {
             c.fail("sim.step_s", step, format!("must divide sim.horizon_s = {horizon} s into a whole number of steps"));
         }
+        let w = window / step;
+        if window.is_finite() && ((w - w.round()).abs() > 1e-6 * w.max(1.0) || w.round() < 1.0) {
+            c.fail("sim.final_window_s", window, format!("must be a whole multiple of sim.step_s = {step} s"));
+        }
         let m = trace_step / step;
         if trace_step.is_finite() && ((m - m.round()).abs() > 1e-6 * m.max(1.0) || m.round() < 1.0) {
             c.fail("sim.trace_step_s", trace_step, format!("must be a whole multiple of sim.step_s = {step} s"));

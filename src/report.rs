@@ -122,5 +122,45 @@ pub fn sim_table(campaign: &Campaign, records: &[RunRecord], trace: &[TraceRow])
             (RunStatus::Ok, None) => {}
         }
     }
+    if let Some(line) = estimates_line(campaign, trace) {
+        out += &line;
+    }
     out
+}
+
+/// [largest eigenvalue] The spectral norm of a symmetric positive-definite matrix.
+fn spectral(m: &nalgebra::Matrix3<f64>) -> f64 {
+    m.symmetric_eigenvalues().max()
+}
+
+/// How far the AFT estimates got: the largest magnitude of each over the trace, beside the
+/// true value where the paper defines one (`theta`, `m`, `vartheta = |J| |J_t^-1| |J_t|`,
+/// `eta = m |J_t|`, spectral norms); `c1` and `c2` are bounds with no single true value.
+fn estimates_line(campaign: &Campaign, trace: &[TraceRow]) -> Option<String> {
+    let rows: Vec<&[f64; crate::control::N_ESTIMATES]> =
+        trace.iter().filter(|r| r.controller == ControllerKind::Aft).filter_map(|r| r.estimates.as_ref()).collect();
+    if rows.is_empty() {
+        return None;
+    }
+    let peak = |range: std::ops::Range<usize>| {
+        rows.iter().flat_map(|e| e[range.clone()].iter()).fold(0.0f64, |a, x| a.max(x.abs()))
+    };
+    let sc = &campaign.scenario;
+    let (j, jt) = (sc.chaser.inertia.matrix(), sc.target.inertia.matrix());
+    let theta_true = sc.chaser.inertia.theta().amax();
+    let vartheta_true = spectral(j) * spectral(sc.target.inertia.inverse()) * spectral(jt);
+    let eta_true = sc.chaser.mass_kg * spectral(jt);
+    Some(format!(
+        "AFT estimates, largest |value| over the run (true value): theta_hat {} kg m^2 ({}), m_hat {} kg ({}), vartheta_hat {} ({}), eta_hat {} ({}), c1_hat {} N m, c2_hat {} N\n",
+        sci(peak(0..6)),
+        sci(theta_true),
+        sci(peak(6..7)),
+        sci(sc.chaser.mass_kg),
+        sci(peak(7..8)),
+        sci(vartheta_true),
+        sci(peak(8..9)),
+        sci(eta_true),
+        sci(peak(9..10)),
+        sci(peak(10..11)),
+    ))
 }

@@ -84,6 +84,10 @@ impl<A: OdeState> OdeState for LoopState<A> {
 pub struct LoopAux {
     pub errors: RelativeErrors,
     pub wrench: Wrench,
+    /// [N] `|f|`
+    pub f_norm_n: f64,
+    /// [N m] `|tau|`
+    pub tau_norm_nm: f64,
 }
 
 /// Truth model plus controller as one ODE.
@@ -103,6 +107,7 @@ impl<C: Controller> ClosedLoop<'_, C> {
             q_bi: chaser.q_bi,
             w_b: chaser.w_b,
             q_e: e.q_e,
+            n: e.n,
             r_e: e.r_e,
             v_e: e.v_e,
             w_e: e.w_e,
@@ -128,17 +133,17 @@ impl<C: Controller> Ode for ClosedLoop<'_, C> {
         let sc = self.scenario;
         let errors = relative_errors(&x.chaser, &x.target, &sc.docking_offset_t_m);
         let meas = Self::measure(t, &x.chaser, &errors);
-        let mut a_dot = x.adaptive;
-        let wrench = self.controller.command(&meas, &x.adaptive, &mut a_dot);
+        let (wrench, a_dot) = self.controller.command(&meas, &x.adaptive);
         let (d_f, d_tau) = sc.disturbance.at(t, &x.chaser.v_b, &x.chaser.w_b);
         let f_norm = wrench.f_b.norm();
+        let tau_norm = wrench.tau_b.norm();
         let dx = LoopState {
             chaser: body_derivative(&sc.chaser, &x.chaser, &(wrench.f_b + d_f), &(wrench.tau_b + d_tau)),
             target: body_derivative(&sc.target, &x.target, &Vector3::zeros(), &Vector3::zeros()),
             adaptive: a_dot,
-            effort: Vector3::new(f_norm, wrench.tau_b.norm(), f_norm / sc.chaser.mass_kg),
+            effort: Vector3::new(f_norm, tau_norm, f_norm / sc.chaser.mass_kg),
         };
-        (dx, LoopAux { errors, wrench })
+        (dx, LoopAux { errors, wrench, f_norm_n: f_norm, tau_norm_nm: tau_norm })
     }
 
     #[inline]
@@ -291,8 +296,8 @@ fn integrate_loop<C: Controller, O: Observer>(
         for (o, v) in observers.iter_mut().zip([e.q_e.imag(), e.w_e, e.r_e, e.v_e]) {
             o.sample(t, &v);
         }
-        f_peak = f_peak.max(aux.wrench.f_b.norm());
-        tau_peak = tau_peak.max(aux.wrench.tau_b.norm());
+        f_peak = f_peak.max(aux.f_norm_n);
+        tau_peak = tau_peak.max(aux.tau_norm_nm);
         if obs.wants(k) {
             let diagnostics = sys.controller.diagnostics(t, &x.adaptive);
             obs.sample(kind, &Sample { t_s: t, step: k, errors: e, wrench: &aux.wrench, diagnostics });

@@ -1,7 +1,7 @@
 //! The adaptive finite-time (AFT) 6-DOF controller, eqs. (23)-(30).
 
 use super::{Controller, GainViolation, Measurement, N_ESTIMATES, Wrench};
-use crate::dynamics::quat::{l_matrix, rot_body_to_inertial, sig, skew, tanh_vec};
+use crate::dynamics::quat::{l_matrix, sig, skew, tanh_vec};
 use crate::integrate::RK4_REAL_AXIS_LIMIT;
 use nalgebra::{Matrix3x6, SVector, Vector3};
 
@@ -215,16 +215,16 @@ impl Controller for Aft {
     }
 
     /// Eqs. (23)-(30).
-    fn command(&self, m: &Measurement, a: &Self::Adaptive, a_dot: &mut Self::Adaptive) -> Wrench {
+    fn command(&self, m: &Measurement, a: &Self::Adaptive) -> (Wrench, Self::Adaptive) {
         let g = &self.g;
         let (w, w_e, v_e) = (&m.w_b, &m.w_e, &m.v_e);
         let (q_e, s_e) = (m.q_e.imag(), m.q_e.w);
         let theta_hat = a.fixed_rows::<6>(0);
         let (m_hat, vartheta_hat, eta_hat, c1_hat, c2_hat) = (a[6], a[7], a[8], a[9], a[10]);
 
-        // N from the measured attitude error; w - w_e = N w_t is the target rate seen from
-        // the chaser, obtained without measuring the target.
-        let n = rot_body_to_inertial(&m.q_e).transpose();
+        // N comes from the measured attitude error; w - w_e = N w_t is the target rate seen
+        // from the chaser, obtained without measuring the target.
+        let n = &m.n;
         let w_rel = w - w_e;
         let w_rel_sq = w_rel.norm_squared();
         // (w - w_e)^x (w - w_e)^x N p_t
@@ -251,13 +251,14 @@ impl Controller for Aft {
 
         // eqs. (25)-(30)
         let theta_dot = (y.transpose() * w_e - theta_hat * g.b2) * g.b1;
+        let mut a_dot = SVector::<f64, N_ESTIMATES>::zeros();
         a_dot.fixed_rows_mut::<6>(0).copy_from(&theta_dot);
         a_dot[6] = -g.delta1 * v_e.dot(&centripetal) - g.delta1 * g.delta2 * m_hat;
         a_dot[7] = g.beta1 * (w_rel_sq * w_e.dot(&tanh_w) - g.beta3 * vartheta_hat);
         a_dot[8] = g.beta4 * (self.p_t_norm * w_rel_sq * v_e.dot(&tanh_v) - g.beta6 * eta_hat);
         a_dot[9] = -g.eps1 * c1_hat + g.eps2 * w_e_norm * w_e_norm * psi1 / (w_e_norm + eps3);
         a_dot[10] = -g.eps5 * c2_hat + g.eps6 * v_e_norm * v_e_norm * psi2 / (v_e_norm + eps7);
-        Wrench { f_b, tau_b }
+        (Wrench { f_b, tau_b }, a_dot)
     }
 
     fn diagnostics(&self, t_s: f64, a: &Self::Adaptive) -> Option<(f64, [f64; N_ESTIMATES])> {

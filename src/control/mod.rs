@@ -11,7 +11,7 @@ pub use aft::{Aft, AftGains, AftInitialEstimates};
 pub use pd_hinf::{PdHinf, PdHinfGains};
 
 use crate::integrate::OdeState;
-use nalgebra::{Quaternion, Vector3};
+use nalgebra::{Matrix3, Quaternion, Vector3};
 
 /// What the chaser measures (Assumption 2): its own state and the relative errors.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,6 +28,8 @@ pub struct Measurement {
     pub w_b: Vector3<f64>,
     /// [-] attitude error `[q_e, s_e]`, eq. (13)
     pub q_e: Quaternion<f64>,
+    /// [-] `N = R(Q_e)^T`, a function of the measured `Q_e` (computed once per evaluation)
+    pub n: Matrix3<f64>,
     /// [m] position error, eq. (14), chaser frame
     pub r_e: Vector3<f64>,
     /// [m/s] velocity error, eq. (16), chaser frame
@@ -55,9 +57,8 @@ pub trait Controller {
     type Adaptive: OdeState;
     /// The adaptive state at `t = 0`.
     fn initial(&self) -> Self::Adaptive;
-    /// The command for measurement `m` and adaptive state `a`, writing `a`'s time
-    /// derivative into `a_dot`.
-    fn command(&self, m: &Measurement, a: &Self::Adaptive, a_dot: &mut Self::Adaptive) -> Wrench;
+    /// The command for measurement `m` and adaptive state `a`, with `a`'s time derivative.
+    fn command(&self, m: &Measurement, a: &Self::Adaptive) -> (Wrench, Self::Adaptive);
     /// `chi(t)` and the adaptive estimates, for traces; `None` where not defined.
     fn diagnostics(&self, _t_s: f64, _a: &Self::Adaptive) -> Option<(f64, [f64; N_ESTIMATES])> {
         None

@@ -79,11 +79,13 @@ impl Controller for PdHinf {
         SVector::zeros()
     }
 
-    fn command(&self, m: &Measurement, _a: &Self::Adaptive, _a_dot: &mut Self::Adaptive) -> Wrench {
+    fn command(&self, m: &Measurement, _a: &Self::Adaptive) -> (Wrench, Self::Adaptive) {
         let g = &self.g;
         let (q_e, s_e) = (m.q_e.imag(), m.q_e.w);
         let k_qe = (Matrix3::identity() * s_e - skew(&q_e)) * g.kp2 + Matrix3::identity() * (g.kp3 * (1.0 - s_e));
-        Wrench { f_b: -(m.r_e * g.kp1 + m.v_e * g.kd1) / g.a2, tau_b: -(k_qe * q_e + m.w_e * g.kd2) / g.b3 }
+        let wrench =
+            Wrench { f_b: -(m.r_e * g.kp1 + m.v_e * g.kd1) / g.a2, tau_b: -(k_qe * q_e + m.w_e * g.kd2) / g.b3 };
+        (wrench, SVector::zeros())
     }
 }
 
@@ -105,11 +107,12 @@ mod tests {
             q_bi: Quaternion::identity(),
             w_b: Vector3::zeros(),
             q_e,
+            n: crate::dynamics::quat::rot_body_to_inertial(&q_e).transpose(),
             r_e: Vector3::new(1.0, 2.0, 3.0),
             v_e: Vector3::new(-1.0, 0.0, 0.5),
             w_e: Vector3::new(0.1, 0.2, 0.3),
         };
-        let w = PdHinf::new(g).command(&m, &SVector::zeros(), &mut SVector::zeros());
+        let (w, _) = PdHinf::new(g).command(&m, &SVector::zeros());
         let s = q_e.w;
         let expect_tau = -(q_e.imag() * (700.0 * s + 50.0 * (1.0 - s)) + m.w_e * 300.0);
         assert!((w.tau_b - expect_tau).norm() < 1e-12);

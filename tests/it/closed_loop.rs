@@ -82,9 +82,9 @@ fn the_aft_controller_does_not_use_the_true_parameters() {
     let e = relative_errors(&c.scenario.chaser0, &c.scenario.target0, &c.scenario.docking_offset_t_m);
     let m = ClosedLoop::<Aft>::measure(0.0, &c.scenario.chaser0, &e);
     let a = aft.initial();
-    let w1 = aft.command(&m, &a, &mut a.clone());
+    let w1 = aft.command(&m, &a);
     let e2 = relative_errors(&other.chaser0, &other.target0, &other.docking_offset_t_m);
-    let w2 = aft.command(&ClosedLoop::<Aft>::measure(0.0, &other.chaser0, &e2), &a, &mut a.clone());
+    let w2 = aft.command(&ClosedLoop::<Aft>::measure(0.0, &other.chaser0, &e2), &a);
     assert_eq!(w1, w2);
     let spec = c.controllers[0];
     assert_ne!(fly(0, &c.scenario, &spec, &c.sim), fly(0, &other, &spec, &c.sim));
