@@ -20,6 +20,8 @@ pub mod metrics;
 pub mod nominal;
 /// Printed tables and the paper's published values.
 pub mod report;
+/// Keyed random streams and the campaign distributions.
+pub mod sampling;
 /// The concrete inputs of one run and the simulation options.
 pub mod scenario;
 /// The closed loop: fly one scenario with one controller into a `RunRecord`.
