@@ -27,22 +27,12 @@ pub struct ErrorObserver {
     peak: f64,
     sq_integral: f64,
     window_s: f64,
-    last_sq: f64,
 }
 
 impl ErrorObserver {
     /// `band` in the error's unit; the final window starts at `window_start_s` [s].
     pub fn new(band: f64, window_start_s: f64) -> Self {
-        Self {
-            band,
-            window_start_s,
-            prev: None,
-            settle_s: None,
-            peak: 0.0,
-            sq_integral: 0.0,
-            window_s: 0.0,
-            last_sq: 0.0,
-        }
+        Self { band, window_start_s, prev: None, settle_s: None, peak: 0.0, sq_integral: 0.0, window_s: 0.0 }
     }
 
     #[inline]
@@ -67,12 +57,13 @@ impl ErrorObserver {
         if t_s >= self.window_start_s {
             self.peak = self.peak.max(m);
         }
-        self.last_sq = sq;
         self.prev = Some((t_s, m, sq));
     }
 
     pub fn finish(&self) -> ErrorSummary {
-        let mean_sq = if self.window_s > 0.0 { self.sq_integral / self.window_s } else { self.last_sq };
+        // A window of a single sample (or none) falls back to the last sample's value.
+        let last_sq = self.prev.map_or(0.0, |p| p.2);
+        let mean_sq = if self.window_s > 0.0 { self.sq_integral / self.window_s } else { last_sq };
         ErrorSummary { settle_s: self.settle_s, steady_peak: self.peak, steady_rms: (mean_sq / 3.0).sqrt() }
     }
 }
