@@ -4,14 +4,19 @@
 //!
 //! Layers, imports pointing downward only: physics and control (`dynamics`, `control`,
 //! `integrate`, `metrics`), scenario and sim (`scenario`, `sim`), orchestration
-//! (`nominal`), edges (`config`, `sink`, `report`; the CLI lives in `main.rs`).
+//! (`nominal`, `campaign`), edges (`config`, `sink`, `summary`, `gates`, `report`; the
+//! CLI lives in `main.rs`).
 
-/// Campaign files: raw YAML structs and their validation.
+/// `prox-mc run` and `check`: the parallel work list, progress, and the campaign outputs.
+pub mod campaign;
+/// Campaign files: raw YAML structs, their JSON Schema, and their validation.
 pub mod config;
 /// The AFT (eqs. 23-30) and PD-type H-infinity controllers and their gain validation.
 pub mod control;
 /// Rigid-body truth model (eqs. 1-8), relative errors (13-16), disturbances.
 pub mod dynamics;
+/// CI gates: thresholds, verdicts, thresholds.json and junit.xml.
+pub mod gates;
 /// Fixed-step RK4 over copyable states.
 pub mod integrate;
 /// Online settling, steady-state and effort metrics.
@@ -26,8 +31,10 @@ pub mod sampling;
 pub mod scenario;
 /// The closed loop: fly one scenario with one controller into a `RunRecord`.
 pub mod sim;
-/// Parquet output and the output directory.
+/// Parquet and JSON output and the output directory.
 pub mod sink;
+/// summary.parquet and paired.parquet, by polars over runs.parquet.
+pub mod summary;
 
 /// Every failure a command can end in, each with its documented exit code.
 #[derive(Debug, thiserror::Error)]
@@ -36,6 +43,8 @@ pub enum Error {
     Config(#[from] config::ConfigError),
     #[error(transparent)]
     Output(#[from] sink::OutputError),
+    #[error("internal error: {0}")]
+    Internal(String),
 }
 
 /// Exit codes, as documented in `--help` and the README.
@@ -56,11 +65,10 @@ impl Error {
     /// The exit code this failure maps to.
     pub fn exit_code(&self) -> u8 {
         match self {
-            Self::Config(config::ConfigError::Read { .. }) => exit::INVALID,
             Self::Config(_) => exit::INVALID,
             Self::Output(sink::OutputError::NotEmpty(_) | sink::OutputError::NotADirectory(_)) => exit::INVALID,
             Self::Output(sink::OutputError::Io { .. }) => exit::IO,
-            Self::Output(sink::OutputError::Parquet { .. }) => exit::INTERNAL,
+            Self::Output(sink::OutputError::Parquet { .. }) | Self::Internal(_) => exit::INTERNAL,
         }
     }
 }

@@ -33,6 +33,47 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Run a Monte Carlo campaign: fly every sampled scenario with every controller and
+    /// write runs.parquet, summary.parquet, paired.parquet, manifest.json and, with
+    /// thresholds, thresholds.json and junit.xml.
+    #[command(after_help = EXIT_CODES)]
+    Run {
+        /// campaign file (YAML)
+        file: PathBuf,
+        /// number of runs [default: the file's `runs`]
+        #[arg(long)]
+        runs: Option<u64>,
+        /// campaign seed [default: the file's `seed`]
+        #[arg(long)]
+        seed: Option<u64>,
+        /// output directory [default: results/<name>/]
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// no progress bar
+        #[arg(long)]
+        quiet: bool,
+        /// overwrite the files prox-mc writes in a non-empty output directory
+        #[arg(long)]
+        force: bool,
+    },
+    /// Validate a campaign without running it; print it fully resolved (defaults filled
+    /// in) and an estimate of its run time on this machine.
+    #[command(after_help = EXIT_CODES)]
+    Check {
+        /// campaign file (YAML)
+        file: PathBuf,
+        #[arg(long)]
+        runs: Option<u64>,
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Print the JSON Schema of the campaign format (for editors).
+    Schema,
+}
+
+fn fail(e: prox_mc::Error) -> ExitCode {
+    eprintln!("error: {e}");
+    ExitCode::from(e.exit_code())
 }
 
 fn main() -> ExitCode {
@@ -45,10 +86,36 @@ fn main() -> ExitCode {
                 println!("wrote {}/runs.parquet and trace.parquet", outcome.out_dir.display());
                 ExitCode::from(prox_mc::exit::OK)
             }
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::from(e.exit_code())
-            }
+            Err(e) => fail(e),
         },
+        Command::Run { file, runs, seed, out, quiet, force } => {
+            let opts = prox_mc::campaign::RunOptions { runs, seed, out, quiet, force };
+            match prox_mc::campaign::run(&file, &opts) {
+                Ok(o) => {
+                    print!("{}", prox_mc::report::run_outcome(&o));
+                    ExitCode::from(if o.passed() { prox_mc::exit::OK } else { prox_mc::exit::GATE_FAILED })
+                }
+                Err(e) => fail(e),
+            }
+        }
+        Command::Check { file, runs, seed } => match prox_mc::campaign::check(&file, runs, seed) {
+            Ok(o) => {
+                print!("{}", o.resolved_yaml);
+                println!(
+                    "# valid. estimated run time: {:.1} s ({} runs x {:.1} ms for run 0 with {} controller(s), on {} thread(s))",
+                    o.estimate_s,
+                    o.campaign.runs,
+                    o.run_s * 1e3,
+                    o.campaign.controllers.len(),
+                    o.threads
+                );
+                ExitCode::from(prox_mc::exit::OK)
+            }
+            Err(e) => fail(e),
+        },
+        Command::Schema => {
+            println!("{}", prox_mc::config::json_schema());
+            ExitCode::from(prox_mc::exit::OK)
+        }
     }
 }

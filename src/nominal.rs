@@ -1,9 +1,11 @@
-//! `prox-mc sim`: fly a campaign file's nominal scenario with every listed controller,
+//! `prox-mc sim`: fly a campaign file's nominal scenario (every distribution at its
+//! centre, see `Scalar::center`) with every listed controller,
 //! write runs.parquet and trace.parquet, and return the Table 2-shaped report.
 
 use crate::config::{self, Campaign};
 use crate::sim::{RunRecord, Trace, fly_observed};
-use crate::sink::{self, OutputDir};
+use crate::scenario::Scenario;
+use crate::sink::{self, OutputDir, RunRow};
 
 use crate::Error;
 use std::path::{Path, PathBuf};
@@ -17,12 +19,12 @@ pub struct SimOutcome {
 }
 
 /// Fly the nominal scenario of every controller of `campaign`, with a trace.
-pub fn fly_nominal(campaign: &Campaign) -> (Vec<RunRecord>, Trace) {
+pub fn fly_nominal(campaign: &Campaign, scenario: &Scenario) -> (Vec<RunRecord>, Trace) {
     let mut trace = Trace::new(campaign.trace_every());
     let records = campaign
         .controllers
         .iter()
-        .map(|spec| fly_observed(0, &campaign.scenario, spec, &campaign.sim, &mut trace))
+        .map(|spec| fly_observed(0, scenario, spec, &campaign.sim, &mut trace))
         .collect();
     (records, trace)
 }
@@ -32,11 +34,14 @@ pub fn fly_nominal(campaign: &Campaign) -> (Vec<RunRecord>, Trace) {
 /// not empty without `force`.
 pub fn run(file: &Path, out: Option<&Path>, force: bool) -> Result<SimOutcome, Error> {
     let campaign = config::load(file)?;
+    let scenario = campaign.nominal()?;
     let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| Path::new("results").join(&campaign.name));
     let dir = OutputDir::prepare(&out_dir, force)?;
-    let (records, trace) = fly_nominal(&campaign);
-    dir.write_frame("runs.parquet", sink::runs_frame(&records))?;
+    let (records, trace) = fly_nominal(&campaign, &scenario);
+    let params = Some(scenario.params());
+    let rows: Vec<RunRow> = records.iter().map(|r| RunRow { record: r.clone(), params }).collect();
+    dir.write_frame("runs.parquet", sink::runs_frame(&rows))?;
     dir.write_frame("trace.parquet", sink::trace_frame(&trace.rows))?;
-    let table = crate::report::sim_table(&campaign, &records, &trace.rows);
+    let table = crate::report::sim_table(&campaign, &scenario, &records, &trace.rows);
     Ok(SimOutcome { campaign, records, table, out_dir: dir.path().to_path_buf() })
 }

@@ -1,6 +1,7 @@
 //! Human-readable results: the Table 2/3-shaped comparison printed by `prox-mc sim`.
 
 use crate::config::Campaign;
+use crate::scenario::Scenario;
 use crate::control::ControllerKind;
 use crate::dynamics::DisturbanceModel;
 use crate::metrics::ErrorObserver;
@@ -63,8 +64,8 @@ pub fn time_to_band(trace: &[TraceRow], kind: ControllerKind, i: usize, band: f6
 /// the band, the steady-state peak over the final window, the time to reach the paper's
 /// stated precision for that controller (from the trace), and the paper's published time
 /// and precision. Markdown, so that the README can carry it verbatim.
-pub fn sim_table(campaign: &Campaign, records: &[RunRecord], trace: &[TraceRow]) -> String {
-    let model = campaign.scenario.disturbance.model;
+pub fn sim_table(campaign: &Campaign, scenario: &Scenario, records: &[RunRecord], trace: &[TraceRow]) -> String {
+    let model = scenario.disturbance.model;
     let table_no = match model {
         DisturbanceModel::StateDependent => "Table 2, Case 1",
         DisturbanceModel::Bounded => "Table 3, Case 2",
@@ -107,6 +108,9 @@ pub fn sim_table(campaign: &Campaign, records: &[RunRecord], trace: &[TraceRow])
             (RunStatus::Diverged { at_s, reason }, _) => {
                 out += &format!("{}: diverged at {at_s:.3} s: {reason}\n", r.controller.label());
             }
+            (RunStatus::SampleFailed { reason }, _) => {
+                out += &format!("{}: scenario could not be drawn: {reason}\n", r.controller.label());
+            }
             (RunStatus::Ok, Some(m)) => {
                 let e = &m.effort;
                 out += &format!(
@@ -122,7 +126,7 @@ pub fn sim_table(campaign: &Campaign, records: &[RunRecord], trace: &[TraceRow])
             (RunStatus::Ok, None) => {}
         }
     }
-    if let Some(line) = estimates_line(campaign, trace) {
+    if let Some(line) = estimates_line(scenario, trace) {
         out += &line;
     }
     out
@@ -136,7 +140,7 @@ fn spectral(m: &nalgebra::Matrix3<f64>) -> f64 {
 /// How far the AFT estimates got: the largest magnitude of each over the trace, beside the
 /// true value where the paper defines one (`theta`, `m`, `vartheta = |J| |J_t^-1| |J_t|`,
 /// `eta = m |J_t|`, spectral norms); `c1` and `c2` are bounds with no single true value.
-fn estimates_line(campaign: &Campaign, trace: &[TraceRow]) -> Option<String> {
+fn estimates_line(sc: &Scenario, trace: &[TraceRow]) -> Option<String> {
     let rows: Vec<&[f64; crate::control::N_ESTIMATES]> =
         trace.iter().filter(|r| r.controller == ControllerKind::Aft).filter_map(|r| r.estimates.as_ref()).collect();
     if rows.is_empty() {
@@ -145,7 +149,6 @@ fn estimates_line(campaign: &Campaign, trace: &[TraceRow]) -> Option<String> {
     let peak = |range: std::ops::Range<usize>| {
         rows.iter().flat_map(|e| e[range.clone()].iter()).fold(0.0f64, |a, x| a.max(x.abs()))
     };
-    let sc = &campaign.scenario;
     let (j, jt) = (sc.chaser.inertia.matrix(), sc.target.inertia.matrix());
     let theta_true = sc.chaser.inertia.theta().amax();
     let vartheta_true = spectral(j) * spectral(sc.target.inertia.inverse()) * spectral(jt);
@@ -163,4 +166,91 @@ fn estimates_line(campaign: &Campaign, trace: &[TraceRow]) -> Option<String> {
         sci(peak(9..10)),
         sci(peak(10..11)),
     ))
+}
+
+/// The printed result of `prox-mc run`: per controller and error, the settled fraction
+/// with its Wilson interval and the settling-time and steady-peak quantiles; the effort;
+/// the run statuses.
+pub fn run_table(campaign: &Campaign, summary: &crate::summary::SummaryTable) -> String {
+    let mut out = format!(
+        "| controller | error | band | settled [95% CI] | settle p50 [s] | settle p95 [s] | settle max [s] | steady peak p50 | steady peak p95 |\n|---|---|---|---|---|---|---|---|---|\n"
+    );
+    let b = &campaign.sim.bands;
+    let bands = [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s];
+    let time = |v: Option<f64>| match v {
+        Some(v) if v.is_infinite() => "never".to_string(),
+        Some(v) => format!("{v:.2}"),
+        None => "-".to_string(),
+    };
+    let val = |v: Option<f64>| v.map(sci).unwrap_or_else(|| "-".into());
+    for spec in &campaign.controllers {
+        let c = spec.kind().name();
+        for (i, e) in crate::sim::ERROR_NAMES.iter().enumerate() {
+            let settle = format!("{e}_settle_s");
+            let peak = format!("{e}_steady_peak");
+            let g = |m: &str, s: &str| summary.get(c, m, s);
+            out += &format!(
+                "| {} | {e} | {} | {:.1}% [{:.1}, {:.1}] | {} | {} | {} | {} | {} |\n",
+                spec.kind().label(),
+                sci(bands[i]),
+                100.0 * g(&settle, "settled_fraction").unwrap_or(0.0),
+                100.0 * g(&settle, "settled_lo95").unwrap_or(0.0),
+                100.0 * g(&settle, "settled_hi95").unwrap_or(0.0),
+                time(g(&settle, "p50")),
+                time(g(&settle, "p95")),
+                time(g(&settle, "max")),
+                val(g(&peak, "p50")),
+                val(g(&peak, "p95")),
+            );
+        }
+    }
+    for spec in &campaign.controllers {
+        let c = spec.kind().name();
+        let g = |m: &str, s: &str| summary.get(c, m, s).map(sci).unwrap_or_else(|| "-".into());
+        let ok = summary.get(c, "force_peak_n", "ok_count").unwrap_or(0.0);
+        let n = summary.get(c, "force_peak_n", "count").unwrap_or(0.0);
+        out += &format!(
+            "\n{}: {ok} of {n} runs completed; force impulse p50 {} N s, peak |f| p95 {} N, torque impulse p50 {} N m s, peak |tau| p95 {} N m, delta-v p50 {} m/s",
+            spec.kind().label(),
+            g("force_impulse_ns", "p50"),
+            g("force_peak_n", "p95"),
+            g("torque_impulse_nms", "p50"),
+            g("torque_peak_nm", "p95"),
+            g("delta_v_m_s", "p50"),
+        );
+    }
+    out += "\n";
+    out
+}
+
+/// Everything `prox-mc run` prints: header, summary table, gates, where the files are.
+pub fn run_outcome(o: &crate::campaign::RunOutcome) -> String {
+    let c = &o.campaign;
+    let mut out = format!(
+        "{}: {} runs x {} controller(s), seed {}, {:.1} s wall ({:.1} runs/s)\n\n",
+        c.name,
+        c.runs,
+        c.controllers.len(),
+        c.seed,
+        o.wall_s,
+        c.runs as f64 / o.wall_s
+    );
+    out += &run_table(c, &o.summary);
+    for (name, n) in &o.flown.counts {
+        if n.diverged + n.sample_failed > 0 {
+            out += &format!("{name}: {} diverged, {} sample_failed (see runs.parquet `message`)\n", n.diverged, n.sample_failed);
+        }
+    }
+    if !o.verdicts.is_empty() {
+        out += "\n";
+        out += &crate::gates::table(&o.verdicts);
+        let failed = o.verdicts.iter().filter(|v| !v.passed).count();
+        out += &if failed == 0 {
+            format!("all {} gates passed\n", o.verdicts.len())
+        } else {
+            format!("{failed} of {} gates FAILED\n", o.verdicts.len())
+        };
+    }
+    out += &format!("\nwrote {}/\n", o.out_dir.display());
+    out
 }

@@ -229,6 +229,167 @@ impl InertiaDispersion {
     }
 }
 
+impl Scalar {
+    /// The nominal value: the fixed value, the mean (of a truncated normal, clamped into
+    /// its interval), the midpoint of a uniform, the median of a log-normal, or the first
+    /// listed choice. `prox-mc sim` flies it, and `scale_with_mass` divides by it.
+    pub fn center(&self) -> f64 {
+        match self {
+            Self::Fixed(v) | Self::Normal { mean: v, .. } | Self::LogNormal { median: v, .. } => *v,
+            Self::Uniform { min, max } => 0.5 * (min + max),
+            Self::TruncatedNormal { mean, min, max, .. } => mean.clamp(*min, *max),
+            Self::Choice(values) => values[0],
+        }
+    }
+
+    /// The smallest value a draw can take (`-inf` for an unbounded normal).
+    pub fn lowest(&self) -> f64 {
+        match self {
+            Self::Fixed(v) => *v,
+            Self::Normal { mean, std } => {
+                if *std == 0.0 {
+                    *mean
+                } else {
+                    f64::NEG_INFINITY
+                }
+            }
+            Self::Uniform { min, .. } | Self::TruncatedNormal { min, .. } => *min,
+            Self::LogNormal { .. } => 0.0,
+            Self::Choice(values) => values.iter().copied().fold(f64::INFINITY, f64::min),
+        }
+    }
+
+    pub fn is_fixed(&self) -> bool {
+        matches!(self, Self::Fixed(_))
+    }
+
+    /// Draw from the stream of `path` in run `run` (no stream is made for a fixed value).
+    pub fn draw(&self, seed: u64, run: u64, path: &str) -> f64 {
+        match self {
+            Self::Fixed(v) => *v,
+            _ => self.sample(&mut stream(seed, run, path)),
+        }
+    }
+}
+
+/// A 3-vector that is fixed, dispersed per element, or drawn as a whole.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Vec3Spec {
+    /// each element its own scalar, drawn from the stream `<path>[i]` (i = 0, 1, 2)
+    Elements([Scalar; 3]),
+    /// independent normals per element, from the one stream `<path>`
+    NormalVector { mean: Vector3<f64>, std: Vector3<f64> },
+    /// a direction uniform on the sphere times a magnitude, from the stream `<path>`
+    Direction { magnitude: Scalar },
+}
+
+impl Vec3Spec {
+    pub fn fixed(v: Vector3<f64>) -> Self {
+        Self::Elements([Scalar::Fixed(v.x), Scalar::Fixed(v.y), Scalar::Fixed(v.z)])
+    }
+
+    pub fn is_fixed(&self) -> bool {
+        matches!(self, Self::Elements(e) if e.iter().all(Scalar::is_fixed))
+    }
+
+    /// The nominal vector; `None` for a uniformly random direction, which has none.
+    pub fn center(&self) -> Option<Vector3<f64>> {
+        match self {
+            Self::Elements(e) => Some(Vector3::new(e[0].center(), e[1].center(), e[2].center())),
+            Self::NormalVector { mean, .. } => Some(*mean),
+            Self::Direction { .. } => None,
+        }
+    }
+
+    pub fn draw(&self, seed: u64, run: u64, path: &str) -> Vector3<f64> {
+        match self {
+            Self::Elements(e) => Vector3::from_fn(|i, _| {
+                if e[i].is_fixed() { e[i].center() } else { e[i].draw(seed, run, &format!("{path}[{i}]")) }
+            }),
+            Self::NormalVector { mean, std } => {
+                let mut rng = stream(seed, run, path);
+                Vector3::from_fn(|i, _| mean[i] + std[i] * gauss(&mut rng))
+            }
+            Self::Direction { magnitude } => {
+                let mut rng = stream(seed, run, path);
+                let direction = uniform_direction(&mut rng);
+                direction * magnitude.sample(&mut rng)
+            }
+        }
+    }
+}
+
+/// An attitude (scalar-last unit quaternion) that is fixed or drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AttitudeSpec {
+    Fixed(Quaternion<f64>),
+    /// Haar measure over SO(3)
+    UniformSo3,
+    /// `about (x) exp(phi/2)`, `phi ~ N(0, sigma^2 I)` [rad]
+    Gaussian { about: Quaternion<f64>, sigma_rad: f64 },
+    /// `about (x) dq`, `dq` Haar-distributed within `max_rad` of the identity
+    Within { about: Quaternion<f64>, max_rad: f64 },
+}
+
+impl AttitudeSpec {
+    /// The nominal attitude; `None` for a uniformly random one.
+    pub fn center(&self) -> Option<Quaternion<f64>> {
+        match self {
+            Self::Fixed(q) | Self::Gaussian { about: q, .. } | Self::Within { about: q, .. } => Some(*q),
+            Self::UniformSo3 => None,
+        }
+    }
+
+    pub fn is_fixed(&self) -> bool {
+        matches!(self, Self::Fixed(_))
+    }
+
+    pub fn draw(&self, seed: u64, run: u64, path: &str) -> Quaternion<f64> {
+        let q = match self {
+            Self::Fixed(q) => return *q,
+            Self::UniformSo3 => uniform_so3(&mut stream(seed, run, path)),
+            Self::Gaussian { about, sigma_rad } => perturb_gaussian(about, *sigma_rad, &mut stream(seed, run, path)),
+            Self::Within { about, max_rad } => perturb_within(about, *max_rad, &mut stream(seed, run, path)),
+        };
+        q / q.norm()
+    }
+}
+
+/// A body inertia that is fixed or dispersed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InertiaSpec {
+    Fixed(Inertia),
+    Dispersed {
+        dispersion: InertiaDispersion,
+        /// multiply the sample by (drawn mass / nominal mass)
+        scale_with_mass: bool,
+    },
+}
+
+impl InertiaSpec {
+    pub fn center(&self) -> Inertia {
+        match self {
+            Self::Fixed(j) => *j,
+            Self::Dispersed { dispersion, .. } => dispersion.nominal,
+        }
+    }
+
+    pub fn is_fixed(&self) -> bool {
+        matches!(self, Self::Fixed(_))
+    }
+
+    /// Draw the inertia of a body whose mass was drawn as `mass_ratio` times its nominal.
+    pub fn draw(&self, seed: u64, run: u64, path: &str, mass_ratio: f64) -> Result<Inertia, InertiaError> {
+        match self {
+            Self::Fixed(j) => Ok(*j),
+            Self::Dispersed { dispersion, scale_with_mass } => {
+                let ratio = if *scale_with_mass { mass_ratio } else { 1.0 };
+                dispersion.sample(&mut stream(seed, run, path), ratio)
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -21,6 +21,8 @@ pub enum RunStatus {
         at_s: f64,
         reason: String,
     },
+    /// The run's scenario could not be drawn (see `scenario::SampleError`); nothing flew.
+    SampleFailed { reason: String },
 }
 
 impl RunStatus {
@@ -28,7 +30,56 @@ impl RunStatus {
         match self {
             Self::Ok => "ok",
             Self::Diverged { .. } => "diverged",
+            Self::SampleFailed { .. } => "sample_failed",
         }
+    }
+
+    /// The message of a run that did not complete.
+    pub fn message(&self) -> Option<&str> {
+        match self {
+            Self::Ok => None,
+            Self::Diverged { reason, .. } | Self::SampleFailed { reason } => Some(reason),
+        }
+    }
+}
+
+/// Number of scored metrics of a run.
+pub const N_METRICS: usize = 4 * 3 + 5;
+
+/// The metric columns of runs.parquet, in the order of [`RunMetrics::values`]: for each
+/// error `<e>_settle_s` [s] (null when the error never settles), `<e>_steady_peak` and
+/// `<e>_steady_rms` (in the error's unit), then the effort metrics.
+pub static METRIC_NAMES: std::sync::LazyLock<[String; N_METRICS]> = std::sync::LazyLock::new(|| {
+    let mut names: Vec<String> = ERROR_NAMES
+        .iter()
+        .flat_map(|e| ["settle_s", "steady_peak", "steady_rms"].map(|s| format!("{e}_{s}")))
+        .collect();
+    names.extend(
+        ["force_impulse_ns", "torque_impulse_nms", "force_peak_n", "torque_peak_nm", "delta_v_m_s"].map(String::from),
+    );
+    names.try_into().expect("N_METRICS matches the names")
+});
+
+/// Whether a metric is a settling time, null when the error never settles.
+pub fn is_settle_metric(name: &str) -> bool {
+    name.ends_with("_settle_s")
+}
+
+impl RunMetrics {
+    /// The metrics in the order of [`METRIC_NAMES`].
+    pub fn values(&self) -> [Option<f64>; N_METRICS] {
+        let mut out = [None; N_METRICS];
+        for (i, e) in self.errors.iter().enumerate() {
+            out[3 * i] = e.settle_s;
+            out[3 * i + 1] = Some(e.steady_peak);
+            out[3 * i + 2] = Some(e.steady_rms);
+        }
+        let f = &self.effort;
+        let effort = [f.force_impulse_ns, f.torque_impulse_nms, f.force_peak_n, f.torque_peak_nm, f.delta_v_m_s];
+        for (k, v) in effort.into_iter().enumerate() {
+            out[12 + k] = Some(v);
+        }
+        out
     }
 }
 

@@ -1,8 +1,9 @@
-//! Parquet output and the output directory: runs.parquet and trace.parquet, each written
-//! atomically (temporary file, fsync, rename) so a reader never sees a partial file.
+//! Parquet and JSON output and the output directory. Every file is written atomically
+//! (temporary file, fsync, rename), so a reader never sees a partial file.
 
 use crate::control::N_ESTIMATES;
-use crate::sim::{ERROR_NAMES, RunRecord, RunStatus, TraceRow};
+use crate::scenario::{N_PARAMS, PARAM_NAMES};
+use crate::sim::{METRIC_NAMES, N_METRICS, RunRecord, RunStatus, TraceRow};
 use polars::prelude::*;
 use std::fs;
 use std::io::Write;
@@ -72,6 +73,14 @@ impl OutputDir {
         result.map(|()| target)
     }
 
+    /// Write a text file (JSON, XML) atomically.
+    pub fn write_text(&self, name: &str, text: &str) -> Result<PathBuf, OutputError> {
+        let target = self.path.join(name);
+        self.write_atomic(name, |file| {
+            file.write_all(text.as_bytes()).map_err(|source| OutputError::Io { path: target.clone(), source })
+        })
+    }
+
     /// Write a freshly built DataFrame as zstd-compressed Parquet, atomically.
     pub fn write_frame(&self, name: &str, df: PolarsResult<DataFrame>) -> Result<PathBuf, OutputError> {
         let path = self.path.join(name);
@@ -86,53 +95,95 @@ impl OutputDir {
     }
 }
 
-/// The runs.parquet columns of the contract, one row per record, in the given order.
-pub fn runs_frame(records: &[RunRecord]) -> PolarsResult<DataFrame> {
+/// One row of runs.parquet: a run's record and the scenario values it applied (`None`
+/// when its scenario could not be drawn).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRow {
+    pub record: RunRecord,
+    pub params: Option<[f64; N_PARAMS]>,
+}
+
+/// The runs.parquet columns, one row per record, in the given order: `run`, `controller`,
+/// `status`, `diverged_at_s` [s], `message`, the metrics of [`METRIC_NAMES`], then the
+/// applied scenario values of [`PARAM_NAMES`] (`p_*`).
+pub fn runs_frame(rows: &[RunRow]) -> PolarsResult<DataFrame> {
     let mut cols: Vec<Column> = vec![
-        Column::new("run".into(), records.iter().map(|r| r.run).collect::<Vec<u64>>()),
-        Column::new("controller".into(), records.iter().map(|r| r.controller.name()).collect::<Vec<_>>()),
-        Column::new("status".into(), records.iter().map(|r| r.status.name()).collect::<Vec<_>>()),
+        Column::new("run".into(), rows.iter().map(|r| r.record.run).collect::<Vec<u64>>()),
+        Column::new("controller".into(), rows.iter().map(|r| r.record.controller.name()).collect::<Vec<_>>()),
+        Column::new("status".into(), rows.iter().map(|r| r.record.status.name()).collect::<Vec<_>>()),
         Column::new(
             "diverged_at_s".into(),
-            records
-                .iter()
-                .map(|r| match r.status {
+            rows.iter()
+                .map(|r| match r.record.status {
                     RunStatus::Diverged { at_s, .. } => Some(at_s),
-                    RunStatus::Ok => None,
+                    _ => None,
                 })
                 .collect::<Vec<Option<f64>>>(),
         ),
-        Column::new(
-            "message".into(),
-            records
-                .iter()
-                .map(|r| match &r.status {
-                    RunStatus::Diverged { reason, .. } => Some(reason.as_str()),
-                    RunStatus::Ok => None,
-                })
-                .collect::<Vec<Option<&str>>>(),
-        ),
+        Column::new("message".into(), rows.iter().map(|r| r.record.status.message()).collect::<Vec<Option<&str>>>()),
     ];
-    for (i, e) in ERROR_NAMES.iter().enumerate() {
-        let col = |suffix: &str, f: &dyn Fn(&crate::metrics::ErrorSummary) -> Option<f64>| {
-            let v: Vec<Option<f64>> =
-                records.iter().map(|r| r.metrics.as_ref().and_then(|m| f(&m.errors[i]))).collect();
-            Column::new(format!("{e}_{suffix}").into(), v)
-        };
-        cols.push(col("settle_s", &|s| s.settle_s));
-        cols.push(col("steady_peak", &|s| Some(s.steady_peak)));
-        cols.push(col("steady_rms", &|s| Some(s.steady_rms)));
+    let metrics: Vec<Option<[Option<f64>; N_METRICS]>> =
+        rows.iter().map(|r| r.record.metrics.as_ref().map(|m| m.values())).collect();
+    for (k, name) in METRIC_NAMES.iter().enumerate() {
+        let v: Vec<Option<f64>> = metrics.iter().map(|m| m.and_then(|m| m[k])).collect();
+        cols.push(Column::new(name.as_str().into(), v));
     }
-    let effort = |name: &str, f: &dyn Fn(&crate::metrics::EffortSummary) -> f64| {
-        let v: Vec<Option<f64>> = records.iter().map(|r| r.metrics.as_ref().map(|m| f(&m.effort))).collect();
-        Column::new(name.into(), v)
-    };
-    cols.push(effort("force_impulse_ns", &|e| e.force_impulse_ns));
-    cols.push(effort("torque_impulse_nms", &|e| e.torque_impulse_nms));
-    cols.push(effort("force_peak_n", &|e| e.force_peak_n));
-    cols.push(effort("torque_peak_nm", &|e| e.torque_peak_nm));
-    cols.push(effort("delta_v_m_s", &|e| e.delta_v_m_s));
-    DataFrame::new(records.len(), cols)
+    for (k, name) in PARAM_NAMES.iter().enumerate() {
+        let v: Vec<Option<f64>> = rows.iter().map(|r| r.params.map(|p| p[k])).collect();
+        cols.push(Column::new(name.as_str().into(), v));
+    }
+    DataFrame::new(rows.len(), cols)
+}
+
+/// runs.parquet written in row groups as chunks of runs finish, so memory stays bounded
+/// by one chunk whatever the number of runs. The file is built under a hidden temporary
+/// name and renamed into place by [`RunsWriter::finish`]; a campaign that stops early
+/// leaves no partial runs.parquet.
+pub struct RunsWriter {
+    writer: polars::io::parquet::write::BatchedWriter<fs::File>,
+    file: fs::File,
+    tmp: PathBuf,
+    target: PathBuf,
+}
+
+impl RunsWriter {
+    pub fn create(dir: &OutputDir, name: &str) -> Result<Self, OutputError> {
+        let target = dir.path.join(name);
+        let tmp = dir.path.join(format!(".{name}.tmp"));
+        let io = |source| OutputError::Io { path: target.clone(), source };
+        let file = fs::File::create(&tmp).map_err(io)?;
+        let clone = file.try_clone().map_err(io)?;
+        let schema = runs_frame(&[]).map(|df| df.schema().as_ref().clone());
+        let writer = schema
+            .and_then(|schema| {
+                ParquetWriter::new(clone).with_compression(ParquetCompression::Zstd(None)).batched(&schema)
+            })
+            .map_err(|source| OutputError::Parquet { path: target.clone(), source })?;
+        Ok(Self { writer, file, tmp, target })
+    }
+
+    /// Append one chunk of rows as a row group.
+    pub fn write(&mut self, rows: &[RunRow]) -> Result<(), OutputError> {
+        let parquet = |source| OutputError::Parquet { path: self.target.clone(), source };
+        let df = runs_frame(rows).map_err(parquet)?;
+        self.writer.write_batch(&df).map_err(|source| OutputError::Parquet { path: self.target.clone(), source })
+    }
+
+    /// Write the footer, fsync and rename into place.
+    pub fn finish(self) -> Result<PathBuf, OutputError> {
+        let io = |source| OutputError::Io { path: self.target.clone(), source };
+        self.writer.finish().map_err(|source| OutputError::Parquet { path: self.target.clone(), source })?;
+        self.file.sync_all().map_err(io)?;
+        fs::rename(&self.tmp, &self.target).map_err(io)?;
+        Ok(self.target.clone())
+    }
+}
+
+impl Drop for RunsWriter {
+    fn drop(&mut self) {
+        // After `finish` the temporary name no longer exists; otherwise discard it.
+        let _ = fs::remove_file(&self.tmp);
+    }
 }
 
 /// Names of the adaptive-estimate columns of trace.parquet.

@@ -3,8 +3,7 @@
 use nalgebra::Vector3;
 
 /// How a disturbance scales with the chaser state.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum DisturbanceModel {
     /// Case 1: `d_f = (1 + |v|^2) h_f(t)`, `d_tau = (1 + |w|^2) h_tau(t)` (Assumption 1).
     StateDependent,

@@ -53,7 +53,7 @@ fn a_wrong_sign_gain_diverges_without_panicking() {
             assert!(*at_s > 0.0 && *at_s < c.sim.horizon_s, "{at_s}");
             assert!(reason.contains("exceeds the sanity bound"), "{reason}");
         }
-        RunStatus::Ok => panic!("a destabilising gain did not diverge"),
+        other => panic!("a destabilising gain did not diverge: {other:?}"),
     }
     assert!(r.metrics.is_none());
     // A non-finite state (here a NaN gain) is caught too.
@@ -97,8 +97,8 @@ fn readme_tables_match_what_sim_prints() {
     let readme = read(&repo().join("README.md"));
     for name in ["paper_case1", "paper_case2"] {
         let c = campaign(&format!("{name}.yaml"));
-        let (records, trace) = fly_nominal(&c);
-        let table = prox_mc::report::sim_table(&c, &records, &trace.rows);
+        let (records, trace) = fly_nominal(&c, &c.scenario);
+        let table = prox_mc::report::sim_table(&c, &c.scenario, &records, &trace.rows);
         let start = format!("<!-- sim:{name} -->\n");
         let begin = readme.find(&start).unwrap_or_else(|| panic!("README lacks the {name} table marker")) + start.len();
         let end = begin + readme[begin..].find("<!-- /sim -->").expect("closing marker");
@@ -117,6 +117,6 @@ fn flying_a_run_does_not_allocate() {
         assert_eq!(allocations, 0, "{} allocated {allocations} times", spec.kind().name());
     }
     // The counter does count: a trace stores rows.
-    let (_, allocations) = crate::alloc_counter::count(|| fly_nominal(&c));
+    let (_, allocations) = crate::alloc_counter::count(|| fly_nominal(&c, &c.scenario));
     assert!(allocations > 0);
 }

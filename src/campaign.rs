@@ -1,0 +1,240 @@
+//! `prox-mc run`: draw every run's scenario from its keyed streams, fly it with every
+//! controller (paired, common random numbers), stream the rows to runs.parquet in chunks,
+//! then compute the statistics, evaluate the gates and write the manifest.
+//!
+//! Runs are flown in chunks of [`CHUNK_RUNS`]: rayon flies a chunk's runs in parallel,
+//! `collect` puts them back in run order, and the chunk becomes one row group. So the file
+//! is sorted by (run, controller), its bytes do not depend on the thread count or on which
+//! run finished first, and memory holds one chunk, not the campaign.
+
+use crate::Error;
+use crate::config::{self, Campaign};
+use crate::gates::{self, Verdict};
+use crate::sim::{RunRecord, RunStatus, fly};
+use crate::sink::{OutputDir, RunRow, RunsWriter};
+use crate::summary::{self, SummaryTable};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+/// Runs per chunk (row group) of runs.parquet.
+pub const CHUNK_RUNS: u64 = 256;
+
+/// The command-line choices of `prox-mc run`.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    pub runs: Option<u64>,
+    pub seed: Option<u64>,
+    pub out: Option<PathBuf>,
+    pub quiet: bool,
+    pub force: bool,
+}
+
+/// Counts of each run status, per controller, in campaign order.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct StatusCounts {
+    pub ok: u64,
+    pub diverged: u64,
+    pub sample_failed: u64,
+}
+
+impl StatusCounts {
+    fn add(&mut self, status: &RunStatus) {
+        match status {
+            RunStatus::Ok => self.ok += 1,
+            RunStatus::Diverged { .. } => self.diverged += 1,
+            RunStatus::SampleFailed { .. } => self.sample_failed += 1,
+        }
+    }
+}
+
+/// What the fleet of runs did.
+#[derive(Debug, Clone)]
+pub struct Flown {
+    /// (controller name, counts)
+    pub counts: Vec<(&'static str, StatusCounts)>,
+    /// [s] summed wall time of the runs, over all threads
+    pub busy_s: f64,
+}
+
+/// Fly run `run` of `campaign` with every controller on the same drawn scenario.
+pub fn fly_run(campaign: &Campaign, run: u64) -> Vec<RunRow> {
+    match campaign.spec.draw(campaign.seed, run) {
+        Ok(scenario) => {
+            let params = Some(scenario.params());
+            campaign
+                .controllers
+                .iter()
+                .map(|spec| RunRow { record: fly(run, &scenario, spec, &campaign.sim), params })
+                .collect()
+        }
+        Err(e) => campaign
+            .controllers
+            .iter()
+            .map(|spec| RunRow {
+                record: RunRecord {
+                    run,
+                    controller: spec.kind(),
+                    status: RunStatus::SampleFailed { reason: e.to_string() },
+                    metrics: None,
+                },
+                params: None,
+            })
+            .collect(),
+    }
+}
+
+/// Fly runs `0..campaign.runs` in parallel chunks, handing each chunk, in run order, to
+/// `sink`.
+pub fn fly_all<E>(
+    campaign: &Campaign,
+    progress: &ProgressBar,
+    mut sink: impl FnMut(&[RunRow]) -> Result<(), E>,
+) -> Result<Flown, E> {
+    let busy_ns = AtomicU64::new(0);
+    let mut counts: Vec<(&'static str, StatusCounts)> =
+        campaign.controllers.iter().map(|c| (c.kind().name(), StatusCounts::default())).collect();
+    let mut start = 0;
+    while start < campaign.runs {
+        let end = (start + CHUNK_RUNS).min(campaign.runs);
+        let chunk: Vec<RunRow> = (start..end)
+            .into_par_iter()
+            .flat_map_iter(|run| {
+                let t0 = Instant::now();
+                let rows = fly_run(campaign, run);
+                busy_ns.fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
+                progress.inc(1);
+                rows
+            })
+            .collect();
+        for row in &chunk {
+            let k = campaign.controllers.iter().position(|c| c.kind() == row.record.controller).expect("listed");
+            counts[k].1.add(&row.record.status);
+        }
+        sink(&chunk)?;
+        start = end;
+    }
+    Ok(Flown { counts, busy_s: busy_ns.load(Ordering::Relaxed) as f64 * 1e-9 })
+}
+
+/// A progress bar on stderr: runs done, runs per second and ETA; hidden when stderr is
+/// not a terminal or `quiet`.
+pub fn progress_bar(runs: u64, quiet: bool) -> ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(runs);
+    let style = ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {per_sec}  ETA {eta}")
+        .expect("the template is valid");
+    bar.set_style(style);
+    bar
+}
+
+/// What `prox-mc run` produced.
+pub struct RunOutcome {
+    pub campaign: Campaign,
+    pub out_dir: PathBuf,
+    pub flown: Flown,
+    pub summary: SummaryTable,
+    pub verdicts: Vec<Verdict>,
+    pub wall_s: f64,
+}
+
+impl RunOutcome {
+    pub fn passed(&self) -> bool {
+        self.verdicts.iter().all(|v| v.passed)
+    }
+}
+
+/// Validate, check the output directory, fly, write runs.parquet, summary.parquet,
+/// paired.parquet, manifest.json and (with gates) thresholds.json and junit.xml.
+/// Nothing is written when the file or the options are invalid.
+pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
+    let mut campaign = config::load(file)?;
+    campaign.override_with(opts.runs, opts.seed)?;
+    let out_dir = opts.out.clone().unwrap_or_else(|| Path::new("results").join(&campaign.name));
+    let dir = OutputDir::prepare(&out_dir, opts.force)?;
+
+    let started = chrono::Utc::now();
+    let t0 = Instant::now();
+    let progress = progress_bar(campaign.runs, opts.quiet);
+    let mut writer = RunsWriter::create(&dir, "runs.parquet")?;
+    let flown = fly_all(&campaign, &progress, |rows| writer.write(rows))?;
+    progress.finish_and_clear();
+    let runs_path = writer.finish()?;
+    let wall_s = t0.elapsed().as_secs_f64();
+    let finished = chrono::Utc::now();
+
+    let internal = |e: polars::error::PolarsError| Error::Internal(format!("statistics over {}: {e}", runs_path.display()));
+    let frame = summary::summary_frame(&runs_path).map_err(internal)?;
+    let table = SummaryTable::from_frame(&frame).map_err(internal)?;
+    dir.write_frame("summary.parquet", Ok(frame))?;
+    let names: Vec<&str> = campaign.controllers.iter().map(|c| c.kind().name()).collect();
+    let mut files = vec!["runs.parquet", "summary.parquet"];
+    if let Some(paired) = summary::paired_frame(&runs_path, &names).map_err(internal)? {
+        dir.write_frame("paired.parquet", Ok(paired))?;
+        files.push("paired.parquet");
+    }
+
+    let verdicts = gates::evaluate(&campaign.thresholds, &table);
+    if !campaign.thresholds.is_empty() {
+        let json = serde_json::to_string_pretty(&gates::to_json(&verdicts)).expect("JSON values serialise");
+        dir.write_text("thresholds.json", &json)?;
+        let xml = gates::junit(&campaign.name, &verdicts).map_err(|e| Error::Internal(format!("junit.xml: {e}")))?;
+        dir.write_text("junit.xml", &xml)?;
+        files.extend(["thresholds.json", "junit.xml"]);
+    }
+
+    let threads = rayon::current_num_threads();
+    let manifest = serde_json::json!({
+        "prox_mc_version": env!("CARGO_PKG_VERSION"),
+        "campaign_file": file.display().to_string(),
+        "campaign": &campaign.resolved,
+        "runs": campaign.runs,
+        "seed": campaign.seed,
+        "controllers": names,
+        "started_utc": started.to_rfc3339_opts(chrono::SecondsFormat::Millis, true),
+        "finished_utc": finished.to_rfc3339_opts(chrono::SecondsFormat::Millis, true),
+        "wall_s": wall_s,
+        "runs_per_s": campaign.runs as f64 / wall_s,
+        "threads": threads,
+        "cpu_to_wall_speedup": flown.busy_s / wall_s,
+        "status_counts": flown.counts.iter().map(|(n, c)| (n.to_string(), serde_json::json!(c))).collect::<serde_json::Map<_, _>>(),
+        "gates_passed": verdicts.iter().all(|v| v.passed),
+        "files": files,
+    });
+    let json = serde_json::to_string_pretty(&manifest).expect("JSON values serialise");
+    dir.write_text("manifest.json", &json)?;
+
+    Ok(RunOutcome { campaign, out_dir: dir.path().to_path_buf(), flown, summary: table, verdicts, wall_s })
+}
+
+/// What `prox-mc check` found.
+pub struct CheckOutcome {
+    pub campaign: Campaign,
+    /// the resolved campaign as YAML, every default filled in
+    pub resolved_yaml: String,
+    /// [s] wall time of run 0 with every controller, timed here
+    pub run_s: f64,
+    /// [s] estimated wall time of the whole campaign on this machine
+    pub estimate_s: f64,
+    pub threads: usize,
+}
+
+/// Validate `file` (with the overrides), resolve it and estimate its run time by timing
+/// run 0. Writes nothing.
+pub fn check(file: &Path, runs: Option<u64>, seed: Option<u64>) -> Result<CheckOutcome, Error> {
+    let mut campaign = config::load(file)?;
+    campaign.override_with(runs, seed)?;
+    let resolved_yaml = serde_saphyr::to_string(&campaign.resolved)
+        .map_err(|e| Error::Internal(format!("cannot print the resolved campaign: {e}")))?;
+    let t0 = Instant::now();
+    let _ = fly_run(&campaign, 0);
+    let run_s = t0.elapsed().as_secs_f64();
+    let threads = rayon::current_num_threads();
+    let estimate_s = run_s * campaign.runs as f64 / threads.min(campaign.runs as usize).max(1) as f64;
+    Ok(CheckOutcome { campaign, resolved_yaml, run_s, estimate_s, threads })
+}

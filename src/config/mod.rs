@@ -1,0 +1,534 @@
+//! Campaign files: YAML into raw serde structs that mirror the file
+//! (`deny_unknown_fields`), then validation into a fully built [`Campaign`].
+//!
+//! Every rejection names the field, the value and the rule, and all of a file's problems
+//! are reported at once. Nothing runs and nothing is written before validation passes.
+//!
+//! YAML is read with `serde-saphyr`: pure Rust, YAML 1.2, maintained, and it reports the
+//! line, column and a source snippet for unknown keys and wrong types. (`serde_yaml` is
+//! archived by its author; `serde_yml` is deprecated and flagged by RUSTSEC-2025-0068.)
+
+pub mod raw;
+
+use crate::control::{AftGains, AftInitialEstimates, ControllerKind, ControllerSpec, PdHinfGains};
+use crate::dynamics::{DisturbanceModel, Inertia};
+use crate::gates::{Bound, STAT_NAMES, Threshold};
+use crate::sampling::{AttitudeSpec, InertiaDispersion, InertiaSpec, Scalar, Vec3Spec};
+use crate::scenario::{Bands, BodySpec, DivergenceBounds, HarmonicSpec, Scenario, ScenarioSpec, SimOptions};
+use crate::sim::{METRIC_NAMES, is_settle_metric};
+use nalgebra::{Matrix3, Quaternion, Vector3, Vector4};
+use raw::*;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Largest campaign file read [bytes]; anything bigger is not a campaign.
+const MAX_FILE_BYTES: u64 = 4 << 20;
+
+// ---------------------------------------------------------------------------------------
+// Validated campaign.
+
+/// A validated campaign, ready to fly.
+#[derive(Debug, Clone)]
+pub struct Campaign {
+    /// name of the campaign; also the default output directory `results/<name>/`
+    pub name: String,
+    pub description: Option<String>,
+    /// number of runs (scenarios), each flown by every controller
+    pub runs: u64,
+    /// campaign seed of the keyed streams
+    pub seed: u64,
+    /// the distributions every run's scenario is drawn from
+    pub spec: ScenarioSpec,
+    /// the controllers to fly, AFT first
+    pub controllers: Vec<ControllerSpec>,
+    pub sim: SimOptions,
+    /// [s] spacing of trace rows (a multiple of the step)
+    pub trace_step_s: f64,
+    /// CI gates
+    pub thresholds: Vec<Threshold>,
+    /// the file as parsed, with every default filled in (manifest.json, `prox-mc check`)
+    pub resolved: RawCampaign,
+}
+
+impl Campaign {
+    /// Trace decimation in steps.
+    pub fn trace_every(&self) -> usize {
+        (self.trace_step_s / self.sim.step_s).round() as usize
+    }
+
+    /// The nominal scenario, or an error naming the parameters without a nominal value.
+    pub fn nominal(&self) -> Result<Scenario, ConfigError> {
+        self.spec.nominal().map_err(|paths| ConfigError::NoNominal { paths })
+    }
+
+    /// Override the number of runs and the seed (the command line's `--runs`, `--seed`).
+    pub fn override_with(&mut self, runs: Option<u64>, seed: Option<u64>) -> Result<(), ConfigError> {
+        if let Some(runs) = runs {
+            if !(1..=MAX_RUNS).contains(&runs) {
+                return Err(ConfigError::Override {
+                    flag: "--runs",
+                    value: runs.to_string(),
+                    rule: format!("must be between 1 and {MAX_RUNS}"),
+                });
+            }
+            self.runs = runs;
+            self.resolved.runs = runs;
+        }
+        if let Some(seed) = seed {
+            self.seed = seed;
+            self.resolved.seed = seed;
+        }
+        Ok(())
+    }
+}
+
+/// Most runs a campaign may ask for.
+pub const MAX_RUNS: u64 = 1_000_000_000;
+
+/// One rejected value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FieldError {
+    /// dotted path of the key, e.g. `chaser.mass_kg`
+    pub field: String,
+    /// the value as given
+    pub value: String,
+    /// the rule it breaks
+    pub rule: String,
+}
+
+impl fmt::Display for FieldError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} = {}: {}", self.field, self.value, self.rule)
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read campaign file {path}: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("campaign file {path} is {size} bytes; the limit is {MAX_FILE_BYTES} bytes")]
+    TooLarge { path: PathBuf, size: u64 },
+    #[error("campaign file {path} is not valid YAML for a campaign:\n{message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("campaign file {path} is invalid:\n{}", list(.errors))]
+    Invalid { path: PathBuf, errors: Vec<FieldError> },
+    #[error("{flag} {value}: {rule}")]
+    Override { flag: &'static str, value: String, rule: String },
+    #[error(
+        "the campaign has no nominal scenario: {} {} no nominal value (uniform_so3 attitude or uniform_sphere direction); fly it with `prox-mc run` instead",
+        .paths.join(", "), if .paths.len() == 1 { "has" } else { "have" }
+    )]
+    NoNominal { paths: Vec<String> },
+}
+
+fn list(errors: &[FieldError]) -> String {
+    errors.iter().map(|e| format!("  - {e}")).collect::<Vec<_>>().join("\n")
+}
+
+/// Read, parse and validate a campaign file.
+pub fn load(path: &Path) -> Result<Campaign, ConfigError> {
+    let read_err = |source| ConfigError::Read { path: path.to_path_buf(), source };
+    let size = std::fs::metadata(path).map_err(read_err)?.len();
+    if size > MAX_FILE_BYTES {
+        return Err(ConfigError::TooLarge { path: path.to_path_buf(), size });
+    }
+    let bytes = std::fs::read(path).map_err(read_err)?;
+    let text = String::from_utf8(bytes).map_err(|e| ConfigError::Parse {
+        path: path.to_path_buf(),
+        message: format!("not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
+    })?;
+    parse(&text).map_err(|e| match e {
+        ParseError::Yaml(message) => ConfigError::Parse { path: path.to_path_buf(), message },
+        ParseError::Invalid(errors) => ConfigError::Invalid { path: path.to_path_buf(), errors },
+    })
+}
+
+/// Why a campaign text was rejected.
+#[derive(Debug)]
+pub enum ParseError {
+    Yaml(String),
+    Invalid(Vec<FieldError>),
+}
+
+/// Parse and validate campaign text.
+pub fn parse(text: &str) -> Result<Campaign, ParseError> {
+    if text.trim().is_empty() {
+        return Err(ParseError::Yaml("the file is empty; a campaign needs at least name, chaser, target, disturbance, controllers, sim and bands".into()));
+    }
+    let raw: RawCampaign = serde_saphyr::from_str(text).map_err(|e| {
+        let message = e.to_string();
+        ParseError::Yaml(message.strip_prefix("error: ").unwrap_or(&message).to_string())
+    })?;
+    validate(&raw).map_err(ParseError::Invalid)
+}
+
+/// Collects every rejection while building the validated values.
+#[derive(Default)]
+struct Checker {
+    errors: Vec<FieldError>,
+}
+
+impl Checker {
+    fn fail(&mut self, field: &str, value: impl fmt::Debug, rule: impl Into<String>) {
+        self.errors.push(FieldError { field: field.into(), value: format!("{value:?}"), rule: rule.into() });
+    }
+
+    /// Like `fail`, showing the value as it would be written (JSON flow style).
+    fn fail_value(&mut self, field: &str, value: &impl serde::Serialize, rule: impl Into<String>) {
+        let value = serde_json::to_string(value).unwrap_or_else(|_| "?".into());
+        self.errors.push(FieldError { field: field.into(), value, rule: rule.into() });
+    }
+
+    fn finite(&mut self, field: &str, v: f64) -> f64 {
+        if !v.is_finite() {
+            self.fail(field, v, "must be finite");
+        }
+        v
+    }
+
+    fn positive(&mut self, field: &str, v: f64) -> f64 {
+        if !(v.is_finite() && v > 0.0) {
+            self.fail(field, v, "must be finite and > 0");
+        }
+        v
+    }
+
+    fn non_negative(&mut self, field: &str, v: f64) -> f64 {
+        if !(v.is_finite() && v >= 0.0) {
+            self.fail(field, v, "must be finite and >= 0");
+        }
+        v
+    }
+
+    fn scalar(&mut self, field: &str, raw: &RawScalar) -> Scalar {
+        let s = match raw {
+            RawScalar::Fixed(v) => Scalar::Fixed(*v),
+            RawScalar::Dist(d) => match d {
+                RawDist::Normal { mean, std } => Scalar::Normal { mean: *mean, std: *std },
+                RawDist::Uniform { min, max } => Scalar::Uniform { min: *min, max: *max },
+                RawDist::TruncatedNormal { mean, std, min, max } => {
+                    Scalar::TruncatedNormal { mean: *mean, std: *std, min: *min, max: *max }
+                }
+                RawDist::LogNormal { median, sigma } => Scalar::LogNormal { median: *median, sigma: *sigma },
+                RawDist::Choice(values) => Scalar::Choice(values.clone()),
+            },
+        };
+        if let Err(rule) = s.check() {
+            self.fail_value(field, raw, rule);
+        }
+        s
+    }
+
+    /// A scalar every draw of which is > 0 (a mass, say).
+    fn positive_scalar(&mut self, field: &str, raw: &RawScalar) -> Scalar {
+        let n = self.errors.len();
+        let s = self.scalar(field, raw);
+        let log_normal = matches!(s, Scalar::LogNormal { .. }); // > 0 though its infimum is 0
+        if self.errors.len() == n && s.lowest() <= 0.0 && !log_normal {
+            let rule = match s {
+                Scalar::Normal { .. } => {
+                    "must be > 0 in every draw; a normal can draw any value, use truncated_normal with min > 0 or log_normal".to_string()
+                }
+                _ => format!("must be > 0 in every draw; the smallest possible draw is {}", s.lowest()),
+            };
+            self.fail_value(field, raw, rule);
+        }
+        s
+    }
+
+    fn vec3(&mut self, field: &str, raw: &RawVec3) -> Vec3Spec {
+        match raw {
+            RawVec3::Elements(e) => {
+                Vec3Spec::Elements([0, 1, 2].map(|i| self.scalar(&format!("{field}[{i}]"), &e[i])))
+            }
+            RawVec3::NormalVector { normal_vector: RawNormalVector { mean, std } } => {
+                if mean.iter().any(|x| !x.is_finite()) {
+                    self.fail(&format!("{field}.normal_vector.mean"), mean, "every component must be finite");
+                }
+                if std.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+                    self.fail(&format!("{field}.normal_vector.std"), std, "every component must be finite and >= 0");
+                }
+                Vec3Spec::NormalVector { mean: Vector3::from(*mean), std: Vector3::from(*std) }
+            }
+            RawVec3::Direction { direction: RawDirection::UniformSphere, magnitude } => {
+                let magnitude = self.scalar(&format!("{field}.magnitude"), magnitude);
+                Vec3Spec::Direction { magnitude }
+            }
+        }
+    }
+
+    /// A scalar-last quaternion, normalised. Norms far from 1 are rejected as typos.
+    fn quaternion(&mut self, field: &str, v: [f64; 4]) -> Quaternion<f64> {
+        let q = Quaternion::from(Vector4::from(v));
+        let norm = q.norm();
+        if !(norm.is_finite() && (0.9..=1.1).contains(&norm)) {
+            self.fail(field, v, format!("a scalar-last quaternion [q1, q2, q3, s] with norm within 10% of 1 (it is normalised on load); norm is {norm}"));
+            return Quaternion::identity();
+        }
+        q / norm
+    }
+
+    fn attitude(&mut self, field: &str, raw: &RawAttitude) -> AttitudeSpec {
+        match raw {
+            RawAttitude::Fixed(q) => AttitudeSpec::Fixed(self.quaternion(field, *q)),
+            RawAttitude::UniformSo3 { uniform_so3 } => {
+                if !uniform_so3 {
+                    self.fail(&format!("{field}.uniform_so3"), false, "must be true; give a quaternion for a fixed attitude");
+                }
+                AttitudeSpec::UniformSo3
+            }
+            RawAttitude::Gaussian { about, angle_std_deg } => AttitudeSpec::Gaussian {
+                about: self.quaternion(&format!("{field}.about"), *about),
+                sigma_rad: self.non_negative(&format!("{field}.angle_std_deg"), *angle_std_deg).to_radians(),
+            },
+            RawAttitude::Within { about, max_angle_deg } => {
+                let f = format!("{field}.max_angle_deg");
+                if !(max_angle_deg.is_finite() && *max_angle_deg > 0.0 && *max_angle_deg <= 180.0) {
+                    self.fail(&f, max_angle_deg, "must be in (0, 180] degrees");
+                }
+                AttitudeSpec::Within {
+                    about: self.quaternion(&format!("{field}.about"), *about),
+                    max_rad: max_angle_deg.clamp(1e-9, 180.0).to_radians(),
+                }
+            }
+        }
+    }
+
+    fn tensor(&mut self, field: &str, rows: [[f64; 3]; 3]) -> Option<Inertia> {
+        let m = Matrix3::from_fn(|i, j| rows[i][j]);
+        match Inertia::new(m) {
+            Ok(j) => Some(j),
+            Err(e) => {
+                self.fail(field, rows, format!("must be the inertia of a rigid body [kg m^2]: it {e}"));
+                None
+            }
+        }
+    }
+
+    fn inertia(&mut self, field: &str, raw: &RawInertia) -> Option<InertiaSpec> {
+        match raw {
+            RawInertia::Fixed(rows) => self.tensor(field, *rows).map(InertiaSpec::Fixed),
+            RawInertia::Dispersed(d) => {
+                let pct = self.non_negative(&format!("{field}.principal_std_pct"), d.principal_std_pct);
+                let deg = self.non_negative(&format!("{field}.axis_std_deg"), d.axis_std_deg);
+                let nominal = self.tensor(&format!("{field}.nominal"), d.nominal)?;
+                let dispersion = InertiaDispersion { nominal, principal_std_pct: pct, axis_std_deg: deg };
+                Some(InertiaSpec::Dispersed { dispersion, scale_with_mass: d.scale_with_mass })
+            }
+        }
+    }
+
+    fn body(
+        &mut self,
+        name: &str,
+        mass: &RawScalar,
+        inertia: &RawInertia,
+        vectors: [&RawVec3; 3],
+        attitude: &RawAttitude,
+    ) -> Option<BodySpec> {
+        let f = |key: &str| format!("{name}.{key}");
+        let mass_kg = self.positive_scalar(&f("mass_kg"), mass);
+        let inertia_kgm2 = self.inertia(&f("inertia_kgm2"), inertia);
+        let position_m = self.vec3(&f("position_m"), vectors[0]);
+        let velocity_m_s = self.vec3(&f("velocity_m_s"), vectors[1]);
+        let attitude_q = self.attitude(&f("attitude_q"), attitude);
+        let rate_rad_s = self.vec3(&f("rate_rad_s"), vectors[2]);
+        Some(BodySpec { mass_kg, inertia_kgm2: inertia_kgm2?, position_m, velocity_m_s, attitude_q, rate_rad_s })
+    }
+
+    fn harmonic(&mut self, path: &str, amplitude_key: &str, amplitude: &RawVec3, freq: &RawScalar, phase: &RawScalar) -> HarmonicSpec {
+        HarmonicSpec {
+            amplitude: self.vec3(&format!("{path}.{amplitude_key}"), amplitude),
+            frequency_rad_s: self.scalar(&format!("{path}.frequency_rad_s"), freq),
+            phase_rad: self.scalar(&format!("{path}.phase_rad"), phase),
+        }
+    }
+
+    /// `ratio` (a duration over the step) is a whole number >= 1; else `field = shown` fails.
+    fn whole_steps(&mut self, field: &str, shown: f64, ratio: f64, rule: String) {
+        if ratio.is_finite() && ((ratio - ratio.round()).abs() > 1e-6 * ratio.max(1.0) || ratio.round() < 1.0) {
+            self.fail(field, shown, rule);
+        }
+    }
+
+    fn threshold(&mut self, i: usize, t: &RawThreshold, controllers: &[ControllerSpec]) -> Option<Threshold> {
+        let field = |key: &str| format!("thresholds[{i}].{key}");
+        let controller = match t.controller {
+            RawControllerName::Aft => ControllerKind::Aft,
+            RawControllerName::PdHinf => ControllerKind::PdHinf,
+        };
+        let n = self.errors.len();
+        if !controllers.iter().any(|c| c.kind() == controller) {
+            self.fail(&field("controller"), controller.name(), "names a controller the campaign does not fly (see controllers)");
+        }
+        if !METRIC_NAMES.iter().any(|m| *m == t.metric) {
+            self.fail(&field("metric"), &t.metric, format!("must be one of {}", METRIC_NAMES.join(", ")));
+        }
+        if !STAT_NAMES.contains(&t.stat.as_str()) {
+            self.fail(&field("stat"), &t.stat, format!("must be one of {}", STAT_NAMES.join(", ")));
+        } else if t.stat.starts_with("settled_") && !is_settle_metric(&t.metric) {
+            self.fail(&field("stat"), &t.stat, "settled_fraction, settled_lo95 and settled_hi95 apply only to *_settle_s metrics");
+        }
+        let bound = match (t.max, t.min) {
+            (Some(max), None) => Bound::Max(self.finite(&field("max"), max)),
+            (None, Some(min)) => Bound::Min(self.finite(&field("min"), min)),
+            _ => {
+                self.fail(&field("max"), (t.max, t.min), "give exactly one of max and min");
+                Bound::Max(f64::NAN)
+            }
+        };
+        (self.errors.len() == n).then(|| Threshold { controller, metric: t.metric.clone(), stat: t.stat.clone(), bound })
+    }
+}
+
+fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
+    let mut c = Checker::default();
+
+    let name_ok = !raw.name.is_empty()
+        && !raw.name.starts_with('.')
+        && raw.name.chars().all(|ch| ch.is_ascii_alphanumeric() || "_-.".contains(ch));
+    if !name_ok {
+        c.fail("name", &raw.name, "must be non-empty, not start with '.', and use only letters, digits, '_', '-' and '.' (it names the output directory)");
+    }
+    if !(1..=MAX_RUNS).contains(&raw.runs) {
+        c.fail("runs", raw.runs, format!("must be between 1 and {MAX_RUNS}"));
+    }
+
+    let ch = &raw.chaser;
+    let chaser = c.body(
+        "chaser",
+        &ch.mass_kg,
+        &ch.inertia_kgm2,
+        [&ch.position_m, &ch.velocity_m_s, &ch.rate_rad_s],
+        &ch.attitude_q,
+    );
+    let tg = &raw.target;
+    let target = c.body(
+        "target",
+        &tg.mass_kg,
+        &tg.inertia_kgm2,
+        [&tg.position_m, &tg.velocity_m_s, &tg.rate_rad_s],
+        &tg.attitude_q,
+    );
+    let docking_offset_m = c.vec3("target.docking_offset_m", &tg.docking_offset_m);
+
+    let d = &raw.disturbance;
+    let disturbance_model = match d.model {
+        RawDisturbanceModel::StateDependent => DisturbanceModel::StateDependent,
+        RawDisturbanceModel::Bounded => DisturbanceModel::Bounded,
+    };
+    let force =
+        c.harmonic("disturbance.force", "amplitude_n", &d.force.amplitude_n, &d.force.frequency_rad_s, &d.force.phase_rad);
+    let torque = c.harmonic(
+        "disturbance.torque",
+        "amplitude_nm",
+        &d.torque.amplitude_nm,
+        &d.torque.frequency_rad_s,
+        &d.torque.phase_rad,
+    );
+
+    let mut controllers = Vec::new();
+    if let Some(aft) = &raw.controllers.aft {
+        let i = &aft.initial_estimates;
+        let initial = AftInitialEstimates {
+            theta_hat: i.theta_hat_kgm2,
+            m_hat: i.m_hat_kg,
+            vartheta_hat: i.vartheta_hat,
+            eta_hat: i.eta_hat,
+            c1_hat: i.c1_hat,
+            c2_hat: i.c2_hat,
+        };
+        let values = [initial.m_hat, initial.vartheta_hat, initial.eta_hat, initial.c1_hat, initial.c2_hat];
+        if initial.theta_hat.iter().chain(values.iter()).any(|x| !x.is_finite()) {
+            c.fail("controllers.aft.initial_estimates", i, "every estimate must be finite");
+        }
+        controllers.push(ControllerSpec::Aft { gains: AftGains::from(&aft.gains), initial });
+    }
+    if let Some(pd) = &raw.controllers.pd_hinf {
+        controllers.push(ControllerSpec::PdHinf { gains: PdHinfGains::from(&pd.gains) });
+    }
+    if controllers.is_empty() {
+        c.fail("controllers", "{}", "must list at least one of aft, pd_hinf");
+    }
+    for spec in &controllers {
+        for v in spec.violations() {
+            c.fail(
+                &format!("controllers.{}.gains.{}", spec.kind().name(), v.field),
+                v.value,
+                format!("must be {}", v.rule),
+            );
+        }
+    }
+
+    let s = &raw.sim;
+    let horizon = c.positive("sim.horizon_s", s.horizon_s);
+    let step = c.positive("sim.step_s", s.step_s);
+    let window = c.positive("sim.final_window_s", s.final_window_s);
+    let trace_step = c.positive("sim.trace_step_s", s.trace_step_s);
+    if horizon > 0.0 && step > 0.0 && horizon.is_finite() && step.is_finite() {
+        let n = horizon / step;
+        if n > 1e9 {
+            c.fail("sim.step_s", step, format!("gives {n:.3e} steps over the horizon; the limit is 1e9"));
+        } else {
+            let rule = format!("must divide sim.horizon_s = {horizon} s into a whole number of steps");
+            c.whole_steps("sim.step_s", step, n, rule);
+        }
+        let rule = || format!("must be a whole multiple of sim.step_s = {step} s");
+        c.whole_steps("sim.final_window_s", window, window / step, rule());
+        c.whole_steps("sim.trace_step_s", trace_step, trace_step / step, rule());
+        for spec in &controllers {
+            if let Some((h_max, law)) = spec.max_stable_step()
+                && step > h_max
+            {
+                c.fail(
+                    "sim.step_s",
+                    step,
+                    format!(
+                        "exceeds the RK4 stability limit {:.4} ms of the {} controller's stiffest adaptive law ({law}): RK4 is stable for a leakage rate lambda only when step * lambda <= 2.785",
+                        h_max * 1e3,
+                        spec.kind().name()
+                    ),
+                );
+            }
+        }
+    }
+    if window.is_finite() && horizon.is_finite() && window > horizon {
+        c.fail("sim.final_window_s", window, format!("must not exceed sim.horizon_s = {horizon} s"));
+    }
+    let dv = &s.divergence;
+    let divergence = DivergenceBounds {
+        r_e_m: c.positive("sim.divergence.r_e_m", dv.r_e_m),
+        v_e_m_s: c.positive("sim.divergence.v_e_m_s", dv.v_e_m_s),
+        w_e_rad_s: c.positive("sim.divergence.w_e_rad_s", dv.w_e_rad_s),
+    };
+    let b = &raw.bands;
+    let bands = Bands {
+        q_e: c.positive("bands.q_e", b.q_e),
+        w_e_rad_s: c.positive("bands.w_e_rad_s", b.w_e_rad_s),
+        r_e_m: c.positive("bands.r_e_m", b.r_e_m),
+        v_e_m_s: c.positive("bands.v_e_m_s", b.v_e_m_s),
+    };
+    let thresholds: Vec<Threshold> =
+        raw.thresholds.iter().enumerate().filter_map(|(i, t)| c.threshold(i, t, &controllers)).collect();
+
+    match (chaser, target) {
+        (Some(chaser), Some(target)) if c.errors.is_empty() => Ok(Campaign {
+            name: raw.name.clone(),
+            description: raw.description.clone(),
+            runs: raw.runs,
+            seed: raw.seed,
+            spec: ScenarioSpec { chaser, target, docking_offset_m, disturbance_model, force, torque },
+            controllers,
+            sim: SimOptions { horizon_s: horizon, step_s: step, final_window_s: window, bands, divergence },
+            trace_step_s: trace_step,
+            thresholds,
+            resolved: raw.clone(),
+        }),
+        _ => Err(c.errors),
+    }
+}
+
+/// The JSON Schema of the campaign format, derived from the same serde structs that read it.
+pub fn json_schema() -> String {
+    serde_json::to_string_pretty(&schemars::schema_for!(RawCampaign)).expect("a schema serialises")
+}

@@ -1,0 +1,645 @@
+//! The campaign file as written: serde structs that mirror the YAML one to one.
+//!
+//! Every struct denies unknown keys, so a typo is an error with its line and column. The
+//! same structs serialise the resolved campaign (defaults filled in) for `prox-mc check`
+//! and manifest.json, and derive the JSON Schema of `prox-mc schema` (schemars), so the
+//! three can never disagree.
+//!
+//! A value that may be either plain or dispersed (a scalar or a distribution, a vector or
+//! a vector distribution, ...) is an untagged enum for serialising and for the schema,
+//! with a hand-written `Deserialize` that picks the form from the YAML node's kind (number,
+//! sequence or mapping). serde's derived untagged deserialiser would buffer the node and
+//! lose both the line/column and the reason a branch failed.
+
+use crate::control::{AftGains, PdHinfGains};
+use crate::scenario::DivergenceBounds;
+use schemars::JsonSchema;
+use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::marker::PhantomData;
+
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+/// A prox-mc campaign: the scenario (fixed values or distributions), the controllers, how
+/// to fly and score each run, how many runs, and the CI gates.
+pub struct RawCampaign {
+    /// name of the campaign; the default output directory is `results/<name>/`
+    pub name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// number of sampled scenarios; each is flown by every listed controller
+    #[serde(default = "default_runs")]
+    pub runs: u64,
+    /// campaign seed: with the run index and parameter path it keys every random stream
+    #[serde(default)]
+    pub seed: u64,
+    pub chaser: RawChaser,
+    pub target: RawTarget,
+    pub disturbance: RawDisturbance,
+    pub controllers: RawControllers,
+    pub sim: RawSim,
+    pub bands: RawBands,
+    /// CI gates, evaluated on summary.parquet after the campaign
+    #[serde(default)]
+    pub thresholds: Vec<RawThreshold>,
+}
+
+fn default_runs() -> u64 {
+    1
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawChaser {
+    /// [kg] true chaser mass (hidden from the AFT controller)
+    pub mass_kg: RawScalar,
+    /// [kg m^2] true chaser inertia about the mass centre, chaser frame
+    pub inertia_kgm2: RawInertia,
+    /// [m] initial inertial position of the mass centre, chaser-frame components
+    pub position_m: RawVec3,
+    /// [m/s] initial inertial velocity, chaser-frame components
+    pub velocity_m_s: RawVec3,
+    /// initial attitude, scalar-last [q1, q2, q3, s], chaser to inertial
+    pub attitude_q: RawAttitude,
+    /// [rad/s] initial body rate, chaser frame
+    pub rate_rad_s: RawVec3,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawTarget {
+    /// [kg] target mass
+    pub mass_kg: RawScalar,
+    /// [kg m^2] target inertia, target frame (hidden from both controllers)
+    pub inertia_kgm2: RawInertia,
+    /// [m] initial position, target-frame components
+    pub position_m: RawVec3,
+    /// [m/s] initial velocity, target-frame components
+    pub velocity_m_s: RawVec3,
+    /// initial attitude, scalar-last
+    pub attitude_q: RawAttitude,
+    /// [rad/s] initial body rate (the tumble), target frame
+    pub rate_rad_s: RawVec3,
+    /// [m] docking point relative to the target mass centre, target frame (known to the chaser)
+    pub docking_offset_m: RawVec3,
+}
+
+/// Which of the paper's two disturbance cases.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RawDisturbanceModel {
+    /// Case 1: scaled by 1 + |v|^2 (force) and 1 + |w|^2 (torque)
+    StateDependent,
+    /// Case 2: bounded harmonics
+    Bounded,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawDisturbance {
+    pub model: RawDisturbanceModel,
+    pub force: RawForceHarmonic,
+    pub torque: RawTorqueHarmonic,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawForceHarmonic {
+    /// [N] amplitude per chaser axis
+    pub amplitude_n: RawVec3,
+    /// [rad/s] angular frequency
+    pub frequency_rad_s: RawScalar,
+    /// [rad] phase
+    #[serde(default = "zero")]
+    pub phase_rad: RawScalar,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawTorqueHarmonic {
+    /// [N m] amplitude per chaser axis
+    pub amplitude_nm: RawVec3,
+    /// [rad/s] angular frequency
+    pub frequency_rad_s: RawScalar,
+    /// [rad] phase
+    #[serde(default = "zero")]
+    pub phase_rad: RawScalar,
+}
+
+fn zero() -> RawScalar {
+    RawScalar::Fixed(0.0)
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawControllers {
+    /// adaptive finite-time controller, eqs. (23)-(30)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aft: Option<RawAft>,
+    /// PD-type H-infinity baseline
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pd_hinf: Option<RawPdHinf>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawAft {
+    #[serde(default)]
+    pub gains: RawAftGains,
+    #[serde(default)]
+    pub initial_estimates: RawAftInitial,
+}
+
+/// AFT gains; a gain left out takes the paper's value.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawAftGains {
+    pub k1: f64,
+    pub k2: f64,
+    pub k3: f64,
+    pub k4: f64,
+    pub rho1: f64,
+    pub alpha: f64,
+    pub sigma1: f64,
+    pub sigma2: f64,
+    pub b1: f64,
+    pub b2: f64,
+    pub delta1: f64,
+    pub delta2: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub beta3: f64,
+    pub beta4: f64,
+    pub beta5: f64,
+    pub beta6: f64,
+    pub eps1: f64,
+    pub eps2: f64,
+    pub eps4: f64,
+    pub eps5: f64,
+    pub eps6: f64,
+    pub eps8: f64,
+}
+
+/// Field-for-field copies between the raw and the typed gains, both directions.
+macro_rules! mirror {
+    ($raw:ty, $typed:ty, $($f:ident),+) => {
+        impl From<&$raw> for $typed {
+            fn from(r: &$raw) -> Self {
+                Self { $($f: r.$f),+ }
+            }
+        }
+        impl Default for $raw {
+            fn default() -> Self {
+                let g = <$typed>::default();
+                Self { $($f: g.$f),+ }
+            }
+        }
+    };
+}
+
+mirror!(
+    RawAftGains,
+    AftGains,
+    k1,
+    k2,
+    k3,
+    k4,
+    rho1,
+    alpha,
+    sigma1,
+    sigma2,
+    b1,
+    b2,
+    delta1,
+    delta2,
+    beta1,
+    beta2,
+    beta3,
+    beta4,
+    beta5,
+    beta6,
+    eps1,
+    eps2,
+    eps4,
+    eps5,
+    eps6,
+    eps8
+);
+mirror!(RawPdHinfGains, PdHinfGains, a2, b3, kp1, kd1, kp2, kp3, kd2);
+
+/// Initial AFT estimates; the paper starts every estimate at zero.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawAftInitial {
+    /// [kg m^2] [J11, J22, J33, J23, J13, J12] estimate
+    pub theta_hat_kgm2: [f64; 6],
+    /// [kg] mass estimate
+    pub m_hat_kg: f64,
+    pub vartheta_hat: f64,
+    pub eta_hat: f64,
+    /// torque disturbance bound estimate
+    pub c1_hat: f64,
+    /// force disturbance bound estimate
+    pub c2_hat: f64,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawPdHinf {
+    #[serde(default)]
+    pub gains: RawPdHinfGains,
+}
+
+/// PD-H-infinity gains; a gain left out takes the paper's value.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawPdHinfGains {
+    pub a2: f64,
+    pub b3: f64,
+    /// [N/m]
+    pub kp1: f64,
+    /// [N s/m]
+    pub kd1: f64,
+    pub kp2: f64,
+    pub kp3: f64,
+    /// [N m s/rad]
+    pub kd2: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawSim {
+    /// [s] simulated duration
+    pub horizon_s: f64,
+    /// [s] fixed RK4 step
+    pub step_s: f64,
+    /// [s] final window of the steady-state peak and rms
+    pub final_window_s: f64,
+    /// [s] spacing of trace.parquet rows (`prox-mc sim`)
+    #[serde(default = "default_trace_step")]
+    pub trace_step_s: f64,
+    #[serde(default)]
+    pub divergence: RawDivergence,
+}
+
+fn default_trace_step() -> f64 {
+    0.01
+}
+
+/// Sanity bounds past which a run is `diverged`.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawDivergence {
+    /// [m]
+    pub r_e_m: f64,
+    /// [m/s]
+    pub v_e_m_s: f64,
+    /// [rad/s]
+    pub w_e_rad_s: f64,
+}
+
+impl Default for RawDivergence {
+    fn default() -> Self {
+        let d = DivergenceBounds::default();
+        Self { r_e_m: d.r_e_m, v_e_m_s: d.v_e_m_s, w_e_rad_s: d.w_e_rad_s }
+    }
+}
+
+/// Settling bands, on max_i |e_i|.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawBands {
+    pub q_e: f64,
+    /// [rad/s]
+    pub w_e_rad_s: f64,
+    /// [m]
+    pub r_e_m: f64,
+    /// [m/s]
+    pub v_e_m_s: f64,
+}
+
+/// Controller names as written in a file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RawControllerName {
+    Aft,
+    PdHinf,
+}
+
+/// A CI gate: `stat` of `metric` for `controller` must be at most `max` or at least `min`.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawThreshold {
+    pub controller: RawControllerName,
+    /// a runs.parquet metric column, e.g. `q_e_settle_s`, `r_e_steady_peak`, `force_peak_n`
+    pub metric: String,
+    /// a summary.parquet statistic: count, ok_count, settled_fraction, settled_lo95,
+    /// settled_hi95, mean, std, min, p05, p50, p90, p95, p99, max
+    pub stat: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<f64>,
+}
+
+// ---------------------------------------------------------------------------------------
+// Values that may be dispersed.
+
+/// A number, or a distribution to draw it from.
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
+#[serde(untagged)]
+pub enum RawScalar {
+    Fixed(f64),
+    Dist(RawDist),
+}
+
+/// The scalar distributions.
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum RawDist {
+    Normal { mean: f64, std: f64 },
+    Uniform { min: f64, max: f64 },
+    /// sampled exactly by inverse CDF, never by clipping
+    TruncatedNormal { mean: f64, std: f64, min: f64, max: f64 },
+    /// `median * exp(sigma z)`
+    LogNormal { median: f64, sigma: f64 },
+    /// one of the values, each equally likely; the first is the nominal
+    Choice(Vec<f64>),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MeanStd {
+    mean: f64,
+    std: f64,
+}
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MinMax {
+    min: f64,
+    max: f64,
+}
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Truncated {
+    mean: f64,
+    std: f64,
+    min: f64,
+    max: f64,
+}
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MedianSigma {
+    median: f64,
+    sigma: f64,
+}
+
+/// The mapping form of a scalar: exactly one distribution key.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DistMap {
+    normal: Option<MeanStd>,
+    uniform: Option<MinMax>,
+    truncated_normal: Option<Truncated>,
+    log_normal: Option<MedianSigma>,
+    choice: Option<Vec<f64>>,
+}
+
+/// "Exactly one of these keys", or the error naming what was found.
+fn exactly_one<T>(found: Vec<(&str, Option<T>)>, what: &str) -> Result<T, String> {
+    let names: Vec<&str> = found.iter().filter(|(_, v)| v.is_some()).map(|(k, _)| *k).collect();
+    let all: Vec<&str> = found.iter().map(|(k, _)| *k).collect();
+    match names.len() {
+        1 => Ok(found.into_iter().find_map(|(_, v)| v).expect("one is present")),
+        0 => Err(format!("{what} needs one of the keys {}", all.join(", "))),
+        _ => Err(format!("{what} takes exactly one of {}; found {}", all.join(", "), names.join(" and "))),
+    }
+}
+
+impl TryFrom<DistMap> for RawDist {
+    type Error = String;
+    fn try_from(m: DistMap) -> Result<Self, String> {
+        exactly_one(
+            vec![
+                ("normal", m.normal.map(|p| Self::Normal { mean: p.mean, std: p.std })),
+                ("uniform", m.uniform.map(|p| Self::Uniform { min: p.min, max: p.max })),
+                (
+                    "truncated_normal",
+                    m.truncated_normal.map(|p| Self::TruncatedNormal { mean: p.mean, std: p.std, min: p.min, max: p.max }),
+                ),
+                ("log_normal", m.log_normal.map(|p| Self::LogNormal { median: p.median, sigma: p.sigma })),
+                ("choice", m.choice.map(Self::Choice)),
+            ],
+            "a distribution",
+        )
+    }
+}
+
+impl<'de> Deserialize<'de> for RawScalar {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = RawScalar;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number, or one of {normal: {mean, std}}, {uniform: {min, max}}, {truncated_normal: {mean, std, min, max}}, {log_normal: {median, sigma}}, {choice: [..]}")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<RawScalar, E> {
+                Ok(RawScalar::Fixed(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<RawScalar, E> {
+                Ok(RawScalar::Fixed(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<RawScalar, E> {
+                Ok(RawScalar::Fixed(v as f64))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<RawScalar, A::Error> {
+                let m = DistMap::deserialize(de::value::MapAccessDeserializer::new(map))?;
+                RawDist::try_from(m).map(RawScalar::Dist).map_err(de::Error::custom)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// A sequence means `Seq`, a mapping means `Map`; both convert into `Out`.
+struct SeqOrMap<Seq, Map, Out>(&'static str, PhantomData<(Seq, Map, Out)>);
+
+impl<'de, Seq, Map, Out> Visitor<'de> for SeqOrMap<Seq, Map, Out>
+where
+    Seq: Deserialize<'de> + Into<Out>,
+    Map: Deserialize<'de> + TryInto<Out, Error = String>,
+{
+    type Value = Out;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str(self.0)
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<Out, A::Error> {
+        Seq::deserialize(de::value::SeqAccessDeserializer::new(seq)).map(Into::into)
+    }
+    fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Out, A::Error> {
+        let m = Map::deserialize(de::value::MapAccessDeserializer::new(map))?;
+        m.try_into().map_err(de::Error::custom)
+    }
+}
+
+/// A 3-vector: per-element values (each a number or a distribution), or a whole-vector
+/// distribution.
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
+#[serde(untagged, deny_unknown_fields)]
+pub enum RawVec3 {
+    Elements([RawScalar; 3]),
+    /// independent normals per element
+    NormalVector { normal_vector: RawNormalVector },
+    /// a direction uniform on the sphere, times a magnitude
+    Direction { direction: RawDirection, magnitude: RawScalar },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawNormalVector {
+    pub mean: [f64; 3],
+    pub std: [f64; 3],
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RawDirection {
+    UniformSphere,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Vec3Map {
+    normal_vector: Option<RawNormalVector>,
+    direction: Option<RawDirection>,
+    magnitude: Option<RawScalar>,
+}
+
+impl From<[RawScalar; 3]> for RawVec3 {
+    fn from(e: [RawScalar; 3]) -> Self {
+        Self::Elements(e)
+    }
+}
+
+impl TryFrom<Vec3Map> for RawVec3 {
+    type Error = String;
+    fn try_from(m: Vec3Map) -> Result<Self, String> {
+        match (m.normal_vector, m.direction, m.magnitude) {
+            (Some(normal_vector), None, None) => Ok(Self::NormalVector { normal_vector }),
+            (None, Some(direction), Some(magnitude)) => Ok(Self::Direction { direction, magnitude }),
+            (None, Some(_), None) => Err("direction: uniform_sphere needs a magnitude".into()),
+            (None, None, Some(_)) => Err("magnitude needs direction: uniform_sphere".into()),
+            (None, None, None) => Err("a vector mapping needs normal_vector, or direction and magnitude".into()),
+            _ => Err("a vector takes either normal_vector or direction and magnitude, not both".into()),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for RawVec3 {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(SeqOrMap::<[RawScalar; 3], Vec3Map, RawVec3>(
+            "a 3-vector [x, y, z] (each a number or a distribution), {normal_vector: {mean: [..], std: [..]}} or {direction: uniform_sphere, magnitude: ..}",
+            PhantomData,
+        ))
+    }
+}
+
+/// An attitude: a scalar-last quaternion, or a distribution of attitudes.
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
+#[serde(untagged, deny_unknown_fields)]
+pub enum RawAttitude {
+    /// [q1, q2, q3, s], normalised on load
+    Fixed([f64; 4]),
+    /// uniform over all rotations (Haar measure)
+    UniformSo3 { uniform_so3: bool },
+    /// `about (x) exp(phi/2)`, rotation vector `phi ~ N(0, sigma^2 I)`
+    Gaussian { about: [f64; 4], angle_std_deg: f64 },
+    /// Haar measure restricted to rotations within `max_angle_deg` of `about`
+    Within { about: [f64; 4], max_angle_deg: f64 },
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AttitudeMap {
+    uniform_so3: Option<bool>,
+    about: Option<[f64; 4]>,
+    angle_std_deg: Option<f64>,
+    max_angle_deg: Option<f64>,
+}
+
+impl From<[f64; 4]> for RawAttitude {
+    fn from(q: [f64; 4]) -> Self {
+        Self::Fixed(q)
+    }
+}
+
+impl TryFrom<AttitudeMap> for RawAttitude {
+    type Error = String;
+    fn try_from(m: AttitudeMap) -> Result<Self, String> {
+        match (m.uniform_so3, m.about, m.angle_std_deg, m.max_angle_deg) {
+            (Some(uniform_so3), None, None, None) => Ok(Self::UniformSo3 { uniform_so3 }),
+            (None, Some(about), Some(angle_std_deg), None) => Ok(Self::Gaussian { about, angle_std_deg }),
+            (None, Some(about), None, Some(max_angle_deg)) => Ok(Self::Within { about, max_angle_deg }),
+            (None, Some(_), None, None) => Err("about needs angle_std_deg or max_angle_deg".into()),
+            (None, Some(_), Some(_), Some(_)) => Err("about takes angle_std_deg or max_angle_deg, not both".into()),
+            _ => Err("an attitude mapping is {uniform_so3: true}, {about: [q], angle_std_deg: x} or {about: [q], max_angle_deg: x}".into()),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for RawAttitude {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(SeqOrMap::<[f64; 4], AttitudeMap, RawAttitude>(
+            "a quaternion [q1, q2, q3, s], {uniform_so3: true}, {about: [q], angle_std_deg: x} or {about: [q], max_angle_deg: x}",
+            PhantomData,
+        ))
+    }
+}
+
+/// An inertia: a 3x3 tensor, or a dispersion around one.
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
+#[serde(untagged)]
+pub enum RawInertia {
+    Fixed([[f64; 3]; 3]),
+    Dispersed(RawInertiaDispersion),
+}
+
+/// Principal second moments perturbed log-normally, axes tilted: always a rigid body.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawInertiaDispersion {
+    /// [kg m^2] nominal tensor (non-diagonal allowed)
+    pub nominal: [[f64; 3]; 3],
+    /// [%] log-normal spread of the principal second moments
+    #[serde(default)]
+    pub principal_std_pct: f64,
+    /// [deg] std of the principal-axis tilt
+    #[serde(default)]
+    pub axis_std_deg: f64,
+    /// scale the tensor by drawn mass / nominal mass
+    #[serde(default)]
+    pub scale_with_mass: bool,
+}
+
+impl From<[[f64; 3]; 3]> for RawInertia {
+    fn from(m: [[f64; 3]; 3]) -> Self {
+        Self::Fixed(m)
+    }
+}
+
+impl TryFrom<RawInertiaDispersion> for RawInertia {
+    type Error = String;
+    fn try_from(d: RawInertiaDispersion) -> Result<Self, String> {
+        Ok(Self::Dispersed(d))
+    }
+}
+
+impl<'de> Deserialize<'de> for RawInertia {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(SeqOrMap::<[[f64; 3]; 3], RawInertiaDispersion, RawInertia>(
+            "a 3x3 inertia [[..], [..], [..]] or {nominal: [[..]], principal_std_pct, axis_std_deg, scale_with_mass}",
+            PhantomData,
+        ))
+    }
+}
