@@ -74,37 +74,64 @@ fn std_normal() -> Normal {
 impl Scalar {
     /// The rule the parameters break, if any.
     pub fn check(&self) -> Result<(), String> {
-        let finite = |xs: &[f64]| xs.iter().all(|x| x.is_finite());
+        let mut broken: Vec<String> = Vec::new();
+        let mut finite = |name: &str, v: f64| {
+            if !v.is_finite() {
+                broken.push(format!("{name} = {v} must be finite"));
+            }
+        };
         match self {
-            Self::Fixed(v) if !v.is_finite() => Err("must be finite".into()),
-            Self::Normal { mean, std } if !finite(&[*mean, *std]) || *std < 0.0 => {
-                Err("normal needs finite mean and std >= 0".into())
+            Self::Fixed(v) => finite("the value", *v),
+            Self::Normal { mean, std } | Self::TruncatedNormal { mean, std, .. } => {
+                finite("mean", *mean);
+                finite("std", *std);
             }
-            Self::Uniform { min, max } if !finite(&[*min, *max]) || min >= max => {
-                Err("uniform needs finite min < max".into())
+            Self::Uniform { min, max } => {
+                finite("min", *min);
+                finite("max", *max);
             }
-            Self::TruncatedNormal { mean, std, min, max } => {
-                if !finite(&[*mean, *std, *min, *max]) || *std < 0.0 || min >= max {
-                    return Err("truncated_normal needs finite values, std >= 0 and min < max".into());
+            Self::LogNormal { median, sigma } => {
+                finite("median", *median);
+                finite("sigma", *sigma);
+            }
+            Self::Choice(values) => values.iter().for_each(|v| finite("every choice", *v)),
+        }
+        if let Self::TruncatedNormal { min, max, .. } = self {
+            finite("min", *min);
+            finite("max", *max);
+        }
+        if let Self::Normal { std, .. } | Self::TruncatedNormal { std, .. } = self
+            && *std < 0.0
+        {
+            broken.push(format!("std = {std} must be >= 0"));
+        }
+        if let Self::Uniform { min, max } | Self::TruncatedNormal { min, max, .. } = self
+            && min >= max
+        {
+            broken.push(format!("min = {min} must be < max = {max}"));
+        }
+        match self {
+            Self::LogNormal { median, sigma } => {
+                if *median <= 0.0 {
+                    broken.push(format!("median = {median} must be > 0"));
                 }
+                if *sigma < 0.0 {
+                    broken.push(format!("sigma = {sigma} must be >= 0"));
+                }
+            }
+            Self::Choice(values) if values.is_empty() => broken.push("choice needs at least one value".into()),
+            Self::TruncatedNormal { mean, std, min, max } if broken.is_empty() => {
                 if *std == 0.0 && !(min..=max).contains(&mean) {
-                    return Err("truncated_normal with std = 0 needs min <= mean <= max".into());
-                }
-                if *std > 0.0 && truncated_mass(*mean, *std, *min, *max) < 1e-12 {
-                    return Err(format!(
-                        "truncated_normal keeps less than 1e-12 of the probability: [{min}, {max}] lies more than 7 std from the mean"
+                    broken.push(format!("with std = 0 the mean {mean} must lie in [min, max] = [{min}, {max}]"));
+                } else if *std > 0.0 && truncated_mass(*mean, *std, *min, *max) < 1e-12 {
+                    broken.push(format!(
+                        "keeps less than 1e-12 of the probability: [{min}, {max}] lies more than 7 std from the mean"
                     ));
                 }
-                Ok(())
             }
-            Self::LogNormal { median, sigma } if !finite(&[*median, *sigma]) || *median <= 0.0 || *sigma < 0.0 => {
-                Err("log_normal needs finite median > 0 and sigma >= 0".into())
-            }
-            Self::Choice(values) if values.is_empty() || !finite(values) => {
-                Err("choice needs at least one value, all finite".into())
-            }
-            _ => Ok(()),
+            _ => {}
         }
+        if broken.is_empty() { Ok(()) } else { Err(broken.join("; ")) }
     }
 
     /// Draw one value. A fixed value draws nothing from the stream.

@@ -1,4 +1,6 @@
+mod campaign;
 mod cli;
 mod closed_loop;
 mod common;
+mod config;
 mod physics;

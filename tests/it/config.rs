@@ -1,0 +1,1 @@
+//! Campaign-file tests (being written).
