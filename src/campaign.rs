@@ -20,8 +20,11 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-/// Runs per chunk (row group) of runs.parquet.
-pub const CHUNK_RUNS: u64 = 256;
+/// Runs per chunk, and so per row group of runs.parquet (8192 rows with two
+/// controllers). A chunk in flight holds about 1.5 kB per run. The Parquet writer keeps
+/// a few kB of metadata per row group and column until the footer is written, so large
+/// row groups keep that overhead small (about 5 MB at 100,000 runs).
+pub const CHUNK_RUNS: u64 = 4096;
 
 /// The command-line choices of `prox-mc run`.
 #[derive(Debug, Clone, Default)]
@@ -127,10 +130,18 @@ pub fn progress_bar(runs: u64, quiet: bool) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(runs);
-    let style = ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {per_sec}  ETA {eta}")
-        .expect("the template is valid");
+    let style =
+        ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {per_sec}  ETA {eta}").expect("the template is valid");
     bar.set_style(style);
     bar
+}
+
+/// The process's peak resident set so far [KiB] (`VmHWM` of `/proc/self/status`; `None`
+/// where that file does not exist, i.e. off Linux).
+fn vm_hwm_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 /// What `prox-mc run` produced.
@@ -165,10 +176,12 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
     let flown = fly_all(&campaign, &progress, |rows| writer.write(rows))?;
     progress.finish_and_clear();
     let runs_path = writer.finish()?;
+    let hwm_flight_kib = vm_hwm_kib();
     let wall_s = t0.elapsed().as_secs_f64();
     let finished = chrono::Utc::now();
 
-    let internal = |e: polars::error::PolarsError| Error::Internal(format!("statistics over {}: {e}", runs_path.display()));
+    let internal =
+        |e: polars::error::PolarsError| Error::Internal(format!("statistics over {}: {e}", runs_path.display()));
     let frame = summary::summary_frame(&runs_path).map_err(internal)?;
     let table = SummaryTable::from_frame(&frame).map_err(internal)?;
     dir.write_frame("summary.parquet", Ok(frame))?;
@@ -202,12 +215,16 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
         "runs_per_s": campaign.runs as f64 / wall_s,
         "threads": threads,
         "cpu_to_wall_speedup": flown.busy_s / wall_s,
+        "vm_hwm_after_flight_kib": hwm_flight_kib,
+        "vm_hwm_before_manifest_kib": vm_hwm_kib(),
         "status_counts": flown.counts.iter().map(|(n, c)| (n.to_string(), serde_json::json!(c))).collect::<serde_json::Map<_, _>>(),
         "gates_passed": verdicts.iter().all(|v| v.passed),
-        "files": files,
+        "files": files.iter().chain(["manifest.json"].iter()).collect::<Vec<_>>(),
     });
     let json = serde_json::to_string_pretty(&manifest).expect("JSON values serialise");
     dir.write_text("manifest.json", &json)?;
+    files.push("manifest.json");
+    dir.remove_stale(&files)?;
 
     Ok(RunOutcome { campaign, out_dir: dir.path().to_path_buf(), flown, summary: table, verdicts, wall_s })
 }

@@ -3,8 +3,8 @@
 //! write runs.parquet and trace.parquet, and return the Table 2-shaped report.
 
 use crate::config::{self, Campaign};
-use crate::sim::{RunRecord, Trace, fly_observed};
 use crate::scenario::Scenario;
+use crate::sim::{RunRecord, Trace, fly_observed};
 use crate::sink::{self, OutputDir, RunRow};
 
 use crate::Error;
@@ -21,11 +21,8 @@ pub struct SimOutcome {
 /// Fly the nominal scenario of every controller of `campaign`, with a trace.
 pub fn fly_nominal(campaign: &Campaign, scenario: &Scenario) -> (Vec<RunRecord>, Trace) {
     let mut trace = Trace::new(campaign.trace_every());
-    let records = campaign
-        .controllers
-        .iter()
-        .map(|spec| fly_observed(0, scenario, spec, &campaign.sim, &mut trace))
-        .collect();
+    let records =
+        campaign.controllers.iter().map(|spec| fly_observed(0, scenario, spec, &campaign.sim, &mut trace)).collect();
     (records, trace)
 }
 
@@ -42,6 +39,7 @@ pub fn run(file: &Path, out: Option<&Path>, force: bool) -> Result<SimOutcome, E
     let rows: Vec<RunRow> = records.iter().map(|r| RunRow { record: r.clone(), params }).collect();
     dir.write_frame("runs.parquet", sink::runs_frame(&rows))?;
     dir.write_frame("trace.parquet", sink::trace_frame(&trace.rows))?;
+    dir.remove_stale(&["runs.parquet", "trace.parquet"])?;
     let table = crate::report::sim_table(&campaign, &scenario, &records, &trace.rows);
     Ok(SimOutcome { campaign, records, table, out_dir: dir.path().to_path_buf() })
 }

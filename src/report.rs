@@ -1,10 +1,10 @@
 //! Human-readable results: the Table 2/3-shaped comparison printed by `prox-mc sim`.
 
 use crate::config::Campaign;
-use crate::scenario::Scenario;
 use crate::control::ControllerKind;
 use crate::dynamics::DisturbanceModel;
 use crate::metrics::ErrorObserver;
+use crate::scenario::Scenario;
 use crate::sim::{ERROR_NAMES, RunRecord, RunStatus, TraceRow};
 
 /// One published entry: convergence time [s] and precision, in the error's unit.
@@ -172,8 +172,8 @@ fn estimates_line(sc: &Scenario, trace: &[TraceRow]) -> Option<String> {
 /// with its Wilson interval and the settling-time and steady-peak quantiles; the effort;
 /// the run statuses.
 pub fn run_table(campaign: &Campaign, summary: &crate::summary::SummaryTable) -> String {
-    let mut out = format!(
-        "| controller | error | band | settled [95% CI] | settle p50 [s] | settle p95 [s] | settle max [s] | steady peak p50 | steady peak p95 |\n|---|---|---|---|---|---|---|---|---|\n"
+    let mut out = String::from(
+        "| controller | error | band | settled [95% CI] | settle p50 [s] | settle p95 [s] | settle max [s] | steady peak p50 | steady peak p95 |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     let b = &campaign.sim.bands;
     let bands = [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s];
@@ -238,7 +238,10 @@ pub fn run_outcome(o: &crate::campaign::RunOutcome) -> String {
     out += &run_table(c, &o.summary);
     for (name, n) in &o.flown.counts {
         if n.diverged + n.sample_failed > 0 {
-            out += &format!("{name}: {} diverged, {} sample_failed (see runs.parquet `message`)\n", n.diverged, n.sample_failed);
+            out += &format!(
+                "{name}: {} diverged, {} sample_failed (see runs.parquet `message`)\n",
+                n.diverged, n.sample_failed
+            );
         }
     }
     if !o.verdicts.is_empty() {

@@ -353,9 +353,15 @@ pub enum AttitudeSpec {
     /// Haar measure over SO(3)
     UniformSo3,
     /// `about (x) exp(phi/2)`, `phi ~ N(0, sigma^2 I)` [rad]
-    Gaussian { about: Quaternion<f64>, sigma_rad: f64 },
+    Gaussian {
+        about: Quaternion<f64>,
+        sigma_rad: f64,
+    },
     /// `about (x) dq`, `dq` Haar-distributed within `max_rad` of the identity
-    Within { about: Quaternion<f64>, max_rad: f64 },
+    Within {
+        about: Quaternion<f64>,
+        max_rad: f64,
+    },
 }
 
 impl AttitudeSpec {

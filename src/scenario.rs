@@ -205,7 +205,7 @@ impl ScenarioSpec {
         });
         let harmonic = |h: &HarmonicSpec, path: &str, missing: &mut Vec<String>| Harmonic {
             amplitude: h.amplitude.center().unwrap_or_else(|| {
-                missing.push(format!("{path}"));
+                missing.push(path.to_string());
                 Vector3::zeros()
             }),
             frequency_rad_s: h.frequency_rad_s.center(),

@@ -22,7 +22,9 @@ pub enum RunStatus {
         reason: String,
     },
     /// The run's scenario could not be drawn (see `scenario::SampleError`); nothing flew.
-    SampleFailed { reason: String },
+    SampleFailed {
+        reason: String,
+    },
 }
 
 impl RunStatus {

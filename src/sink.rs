@@ -23,6 +23,17 @@ pub enum OutputError {
     Parquet { path: PathBuf, source: PolarsError },
 }
 
+/// Every file name prox-mc writes into an output directory.
+pub const OUTPUT_FILES: [&str; 7] = [
+    "runs.parquet",
+    "trace.parquet",
+    "summary.parquet",
+    "paired.parquet",
+    "manifest.json",
+    "thresholds.json",
+    "junit.xml",
+];
+
 /// An output directory that has passed the overwrite check and exists.
 #[derive(Debug, Clone)]
 pub struct OutputDir {
@@ -48,6 +59,23 @@ impl OutputDir {
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// After a command has written `written`, remove the other files prox-mc writes
+    /// ([`OUTPUT_FILES`]) left by an earlier command under `--force`, so that the
+    /// directory never mixes results (a stale junit.xml, say). Files prox-mc does not
+    /// write are never touched.
+    pub fn remove_stale(&self, written: &[&str]) -> Result<(), OutputError> {
+        for name in OUTPUT_FILES.iter().filter(|n| !written.contains(n)) {
+            let path = self.path.join(name);
+            match fs::remove_file(&path) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(OutputError::Io { path, source: e });
+                }
+                _ => {}
+            }
+        }
+        Ok(())
     }
 
     /// Write `name` atomically: into a hidden temporary file in the same directory, fsync,

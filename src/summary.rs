@@ -15,8 +15,8 @@
 //! - Quantiles interpolate linearly between order statistics (`h = (n - 1) p`, numpy's
 //!   default); `std` is the sample standard deviation (ddof = 1).
 
-use crate::sim::{METRIC_NAMES, is_settle_metric};
 use crate::gates::STAT_NAMES;
+use crate::sim::{METRIC_NAMES, is_settle_metric};
 use polars::prelude::*;
 use std::path::Path;
 
@@ -26,8 +26,11 @@ const QUANTILES: [(&str, f64); 5] = [("p05", 0.05), ("p50", 0.50), ("p90", 0.90)
 /// z of the two-sided 95% Wilson interval.
 const Z95: f64 = 1.959_963_984_540_054;
 
-fn runs(path: &Path) -> PolarsResult<LazyFrame> {
-    LazyFrame::scan_parquet(PlRefPath::new(path.to_string_lossy().as_ref()), ScanArgsParquet::default())
+/// The named columns of runs.parquet, read eagerly (only those columns are decoded).
+fn runs(path: &Path, columns: &[&str]) -> PolarsResult<LazyFrame> {
+    let file = std::fs::File::open(path).map_err(|e| polars_err!(ComputeError: "{}: {e}", path.display()))?;
+    let columns = columns.iter().map(|c| c.to_string()).collect();
+    Ok(ParquetReader::new(file).with_columns(Some(columns)).finish()?.lazy())
 }
 
 /// summary.parquet: one row per (controller, metric), sorted by controller then metric in
@@ -65,11 +68,15 @@ pub fn summary_frame(runs_parquet: &Path) -> PolarsResult<DataFrame> {
             aggs.push(q.clone().quantile(lit(p), QuantileMethod::Linear).alias(name));
         }
         aggs.push(q.max().alias("max"));
+        // One metric at a time, collected before the next: only three columns of
+        // runs.parquet are in memory at once, whatever the number of metrics.
         parts.push(
-            runs(runs_parquet)?
+            runs(runs_parquet, &["controller", "status", metric])?
                 .group_by([col("controller")])
                 .agg(aggs)
-                .with_columns([lit(metric.as_str()).alias("metric"), lit(order as u32).alias("order")]),
+                .with_columns([lit(metric.as_str()).alias("metric"), lit(order as u32).alias("order")])
+                .collect()?
+                .lazy(),
         );
     }
     let mut select = vec![col("controller"), col("metric")];
@@ -90,15 +97,23 @@ pub fn paired_frame(runs_parquet: &Path, controllers: &[&str]) -> PolarsResult<O
     if !(controllers.contains(&"aft") && controllers.contains(&"pd_hinf")) {
         return Ok(None);
     }
-    let side = |name: &str| -> PolarsResult<LazyFrame> {
-        let mut cols = vec![col("run"), col("status").alias(format!("status_{name}"))];
-        cols.extend(METRIC_NAMES.iter().map(|m| col(m.as_str()).alias(format!("{m}_{name}"))));
-        Ok(runs(runs_parquet)?.filter(col("controller").eq(lit(name))).select(cols))
+    let side = |name: &str, metric: &str| -> PolarsResult<LazyFrame> {
+        let cols =
+            [col("run"), col("status").alias(format!("status_{name}")), col(metric).alias(format!("{metric}_{name}"))];
+        Ok(runs(runs_parquet, &["run", "controller", "status", metric])?
+            .filter(col("controller").eq(lit(name)))
+            .select(cols))
     };
-    let joined = side("aft")?.join(side("pd_hinf")?, [col("run")], [col("run")], JoinArgs::new(JoinType::Inner));
     let both_ok = col("status_aft").eq(lit("ok")).and(col("status_pd_hinf").eq(lit("ok")));
     let mut parts = Vec::new();
     for metric in METRIC_NAMES.iter() {
+        // One metric at a time, collected before the next (bounded memory, as above).
+        let joined = side("aft", metric)?.join(
+            side("pd_hinf", metric)?,
+            [col("run")],
+            [col("run")],
+            JoinArgs::new(JoinType::Inner),
+        );
         let (a, b) = (col(format!("{metric}_aft")), col(format!("{metric}_pd_hinf")));
         let d = (a.clone() - b.clone()).filter(both_ok.clone());
         let (ai, bi) = if is_settle_metric(metric) {
@@ -107,15 +122,21 @@ pub fn paired_frame(runs_parquet: &Path, controllers: &[&str]) -> PolarsResult<O
             (a, b)
         };
         let better = ai.lt(bi).filter(both_ok.clone()).cast(DataType::Float64);
-        parts.push(joined.clone().select([
-            lit(metric.as_str()).alias("metric"),
-            both_ok.clone().sum().cast(DataType::UInt64).alias("n_compared"),
-            d.clone().is_not_null().sum().cast(DataType::UInt64).alias("n_pairs"),
-            d.clone().mean().alias("diff_mean"),
-            d.clone().quantile(lit(0.5), QuantileMethod::Linear).alias("diff_p50"),
-            d.quantile(lit(0.95), QuantileMethod::Linear).alias("diff_p95"),
-            better.mean().alias("aft_better_fraction"),
-        ]));
+        parts.push(
+            joined
+                .clone()
+                .select([
+                    lit(metric.as_str()).alias("metric"),
+                    both_ok.clone().sum().cast(DataType::UInt64).alias("n_compared"),
+                    d.clone().is_not_null().sum().cast(DataType::UInt64).alias("n_pairs"),
+                    d.clone().mean().alias("diff_mean"),
+                    d.clone().quantile(lit(0.5), QuantileMethod::Linear).alias("diff_p50"),
+                    d.quantile(lit(0.95), QuantileMethod::Linear).alias("diff_p95"),
+                    better.mean().alias("aft_better_fraction"),
+                ])
+                .collect()?
+                .lazy(),
+        );
     }
     concat(parts, UnionArgs::default())?.collect().map(Some)
 }

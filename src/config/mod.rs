@@ -238,9 +238,7 @@ impl Checker {
 
     fn vec3(&mut self, field: &str, raw: &RawVec3) -> Vec3Spec {
         match raw {
-            RawVec3::Elements(e) => {
-                Vec3Spec::Elements([0, 1, 2].map(|i| self.scalar(&format!("{field}[{i}]"), &e[i])))
-            }
+            RawVec3::Elements(e) => Vec3Spec::Elements([0, 1, 2].map(|i| self.scalar(&format!("{field}[{i}]"), &e[i]))),
             RawVec3::NormalVector { normal_vector: RawNormalVector { mean, std } } => {
                 if mean.iter().any(|x| !x.is_finite()) {
                     self.fail(&format!("{field}.normal_vector.mean"), mean, "every component must be finite");
@@ -273,7 +271,11 @@ impl Checker {
             RawAttitude::Fixed(q) => AttitudeSpec::Fixed(self.quaternion(field, *q)),
             RawAttitude::UniformSo3 { uniform_so3 } => {
                 if !uniform_so3 {
-                    self.fail(&format!("{field}.uniform_so3"), false, "must be true; give a quaternion for a fixed attitude");
+                    self.fail(
+                        &format!("{field}.uniform_so3"),
+                        false,
+                        "must be true; give a quaternion for a fixed attitude",
+                    );
                 }
                 AttitudeSpec::UniformSo3
             }
@@ -336,7 +338,14 @@ impl Checker {
         Some(BodySpec { mass_kg, inertia_kgm2: inertia_kgm2?, position_m, velocity_m_s, attitude_q, rate_rad_s })
     }
 
-    fn harmonic(&mut self, path: &str, amplitude_key: &str, amplitude: &RawVec3, freq: &RawScalar, phase: &RawScalar) -> HarmonicSpec {
+    fn harmonic(
+        &mut self,
+        path: &str,
+        amplitude_key: &str,
+        amplitude: &RawVec3,
+        freq: &RawScalar,
+        phase: &RawScalar,
+    ) -> HarmonicSpec {
         HarmonicSpec {
             amplitude: self.vec3(&format!("{path}.{amplitude_key}"), amplitude),
             frequency_rad_s: self.scalar(&format!("{path}.frequency_rad_s"), freq),
@@ -359,15 +368,23 @@ impl Checker {
         };
         let n = self.errors.len();
         if !controllers.iter().any(|c| c.kind() == controller) {
-            self.fail(&field("controller"), controller.name(), "names a controller the campaign does not fly (see controllers)");
+            self.fail(
+                &field("controller"),
+                controller.name(),
+                "names a controller the campaign does not fly (see controllers)",
+            );
         }
-        if !METRIC_NAMES.iter().any(|m| *m == t.metric) {
+        if !METRIC_NAMES.contains(&t.metric) {
             self.fail(&field("metric"), &t.metric, format!("must be one of {}", METRIC_NAMES.join(", ")));
         }
         if !STAT_NAMES.contains(&t.stat.as_str()) {
             self.fail(&field("stat"), &t.stat, format!("must be one of {}", STAT_NAMES.join(", ")));
         } else if t.stat.starts_with("settled_") && !is_settle_metric(&t.metric) {
-            self.fail(&field("stat"), &t.stat, "settled_fraction, settled_lo95 and settled_hi95 apply only to *_settle_s metrics");
+            self.fail(
+                &field("stat"),
+                &t.stat,
+                "settled_fraction, settled_lo95 and settled_hi95 apply only to *_settle_s metrics",
+            );
         }
         let bound = match (t.max, t.min) {
             (Some(max), None) => Bound::Max(self.finite(&field("max"), max)),
@@ -377,7 +394,12 @@ impl Checker {
                 Bound::Max(f64::NAN)
             }
         };
-        (self.errors.len() == n).then(|| Threshold { controller, metric: t.metric.clone(), stat: t.stat.clone(), bound })
+        (self.errors.len() == n).then(|| Threshold {
+            controller,
+            metric: t.metric.clone(),
+            stat: t.stat.clone(),
+            bound,
+        })
     }
 }
 
@@ -417,8 +439,13 @@ fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
         RawDisturbanceModel::StateDependent => DisturbanceModel::StateDependent,
         RawDisturbanceModel::Bounded => DisturbanceModel::Bounded,
     };
-    let force =
-        c.harmonic("disturbance.force", "amplitude_n", &d.force.amplitude_n, &d.force.frequency_rad_s, &d.force.phase_rad);
+    let force = c.harmonic(
+        "disturbance.force",
+        "amplitude_n",
+        &d.force.amplitude_n,
+        &d.force.frequency_rad_s,
+        &d.force.phase_rad,
+    );
     let torque = c.harmonic(
         "disturbance.torque",
         "amplitude_nm",

@@ -358,12 +358,26 @@ pub enum RawScalar {
 #[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum RawDist {
-    Normal { mean: f64, std: f64 },
-    Uniform { min: f64, max: f64 },
+    Normal {
+        mean: f64,
+        std: f64,
+    },
+    Uniform {
+        min: f64,
+        max: f64,
+    },
     /// sampled exactly by inverse CDF, never by clipping
-    TruncatedNormal { mean: f64, std: f64, min: f64, max: f64 },
+    TruncatedNormal {
+        mean: f64,
+        std: f64,
+        min: f64,
+        max: f64,
+    },
     /// `median * exp(sigma z)`
-    LogNormal { median: f64, sigma: f64 },
+    LogNormal {
+        median: f64,
+        sigma: f64,
+    },
     /// one of the values, each equally likely; the first is the nominal
     Choice(Vec<f64>),
 }
@@ -426,7 +440,12 @@ impl TryFrom<DistMap> for RawDist {
                 ("uniform", m.uniform.map(|p| Self::Uniform { min: p.min, max: p.max })),
                 (
                     "truncated_normal",
-                    m.truncated_normal.map(|p| Self::TruncatedNormal { mean: p.mean, std: p.std, min: p.min, max: p.max }),
+                    m.truncated_normal.map(|p| Self::TruncatedNormal {
+                        mean: p.mean,
+                        std: p.std,
+                        min: p.min,
+                        max: p.max,
+                    }),
                 ),
                 ("log_normal", m.log_normal.map(|p| Self::LogNormal { median: p.median, sigma: p.sigma })),
                 ("choice", m.choice.map(Self::Choice)),
@@ -490,9 +509,14 @@ where
 pub enum RawVec3 {
     Elements([RawScalar; 3]),
     /// independent normals per element
-    NormalVector { normal_vector: RawNormalVector },
+    NormalVector {
+        normal_vector: RawNormalVector,
+    },
     /// a direction uniform on the sphere, times a magnitude
-    Direction { direction: RawDirection, magnitude: RawScalar },
+    Direction {
+        direction: RawDirection,
+        magnitude: RawScalar,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
