@@ -1,1 +1,711 @@
-//! Campaign tests (being written).
+//! `prox-mc run` campaigns: determinism, keyed streams, the statistics of summary.parquet
+//! and paired.parquet recomputed by hand, gates, divergence, invalid input and the output
+//! directory.
+
+use super::common::{read, repo};
+use polars::prelude::*;
+use prox_mc::gates::STAT_NAMES;
+use prox_mc::scenario::PARAM_NAMES;
+use prox_mc::sim::{METRIC_NAMES, is_settle_metric};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+// ---------------------------------------------------------------------------------------
+// Helpers.
+
+/// z of the two-sided 95% Wilson interval.
+const Z95: f64 = 1.959_963_984_540_054;
+
+/// Run the binary from the repository root with extra environment variables.
+fn prox_mc_env(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_prox-mc"));
+    cmd.args(args).current_dir(repo());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().unwrap()
+}
+
+fn prox_mc(args: &[&str]) -> Output {
+    prox_mc_env(args, &[])
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// `prox-mc run FILE --out OUT --quiet EXTRA..`, expecting exit code `code`.
+fn run_campaign(file: &Path, out: &Path, extra: &[&str], code: i32) -> Output {
+    let mut args = vec!["run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    let o = prox_mc(&args);
+    assert_eq!(o.status.code(), Some(code), "prox-mc {args:?}\nstdout:\n{}\nstderr:\n{}", stdout(&o), stderr(&o));
+    o
+}
+
+/// `run_campaign` for a campaign whose gates may pass or fail: exit code 0 or 1, whichever
+/// thresholds.json says.
+fn run_gated(file: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    let o = prox_mc(&args);
+    let passed = read_json(&out.join("thresholds.json"))["passed"].as_bool().unwrap();
+    assert_eq!(o.status.code(), Some(if passed { 0 } else { 1 }), "prox-mc {args:?}\n{}", stderr(&o));
+    o
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn smoke_file() -> PathBuf {
+    repo().join("campaigns/ci_smoke.yaml")
+}
+
+/// ci_smoke, validated (it has no nominal scenario, so not `common::campaign`).
+fn smoke() -> prox_mc::config::Campaign {
+    prox_mc::config::load(&smoke_file()).unwrap()
+}
+
+fn smoke_text() -> String {
+    read(&smoke_file())
+}
+
+/// Replace `from` (which must occur) by `to` in `text`.
+fn edit(text: &str, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "the campaign text lacks {from:?}");
+    text.replacen(from, to, 1)
+}
+
+/// ci_smoke with a 1 s horizon: the same draws, for tests that need the scenarios, the
+/// statuses or the file layout but not 40 s of flight.
+fn short_smoke(text: &str) -> String {
+    let text = edit(text, "horizon_s: 40.0", "horizon_s: 1.0");
+    edit(&text, "final_window_s: 10.0", "final_window_s: 0.5")
+}
+
+fn write_campaign(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let file = dir.join(name);
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+fn read_parquet(path: &Path) -> DataFrame {
+    ParquetReader::new(std::fs::File::open(path).unwrap()).finish().unwrap()
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&read(path)).unwrap()
+}
+
+fn f64s(df: &DataFrame, name: &str) -> Vec<Option<f64>> {
+    let c = df.column(name).unwrap().cast(&DataType::Float64).unwrap();
+    c.f64().unwrap().iter().collect()
+}
+
+fn strs(df: &DataFrame, name: &str) -> Vec<Option<String>> {
+    df.column(name).unwrap().str().unwrap().iter().map(|s| s.map(String::from)).collect()
+}
+
+fn texts(df: &DataFrame, name: &str) -> Vec<String> {
+    strs(df, name).into_iter().map(|s| s.unwrap_or_else(|| panic!("null in {name}"))).collect()
+}
+
+fn u64s(df: &DataFrame, name: &str) -> Vec<u64> {
+    df.column(name).unwrap().u64().unwrap().iter().map(|v| v.unwrap()).collect()
+}
+
+/// Every regular file in `dir` with its bytes.
+fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap())
+        })
+        .collect()
+}
+
+/// Equal, or both present and within a relative 1e-12 (`inf == inf`).
+fn close(a: Option<f64>, b: Option<f64>) -> bool {
+    match (a, b) {
+        (None, None) => true,
+        (Some(x), Some(y)) => x == y || (x - y).abs() <= 1e-12 * x.abs().max(y.abs()),
+        _ => false,
+    }
+}
+
+/// Quantile `p` of sorted values by linear interpolation between order statistics at
+/// `h = (n - 1) p` (numpy's default, type 7). A value next to `+inf` interpolates to `+inf`.
+fn quantile(sorted: &[f64], p: f64) -> Option<f64> {
+    if sorted.is_empty() {
+        return None;
+    }
+    let h = (sorted.len() - 1) as f64 * p;
+    let i = h.floor() as usize;
+    let frac = h - i as f64;
+    let lo = sorted[i];
+    if frac == 0.0 || i + 1 == sorted.len() {
+        return Some(lo);
+    }
+    let hi = sorted[i + 1];
+    Some(if hi == lo { lo } else { lo + frac * (hi - lo) })
+}
+
+fn sorted(mut v: Vec<f64>) -> Vec<f64> {
+    v.sort_by(f64::total_cmp);
+    v
+}
+
+fn mean(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// Sample standard deviation (ddof = 1), by the two-pass formula.
+fn std_dev(v: &[f64]) -> Option<f64> {
+    let m = mean(v)?;
+    (v.len() >= 2).then(|| (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt())
+}
+
+/// The Wilson 95% interval of `k` successes in `n`, in its textbook form.
+fn wilson(k: usize, n: usize) -> (f64, f64) {
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let z2 = Z95 * Z95;
+    let centre = p + z2 / (2.0 * n);
+    let half = Z95 * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    ((centre - half) / (1.0 + z2 / n), (centre + half) / (1.0 + z2 / n))
+}
+
+/// The statistics of one (controller, metric), in the order of [`STAT_NAMES`], from the
+/// metric's values and the statuses of that controller's rows, by the rules of the
+/// `summary` module doc.
+fn expected_stats(values: &[Option<f64>], status: &[&str], settle: bool) -> [Option<f64>; 14] {
+    let count = values.len();
+    let ok_count = status.iter().filter(|s| **s == "ok").count();
+    let (over, quantiled, fraction): (Vec<f64>, Vec<f64>, Option<(usize, usize)>) = if settle {
+        // mean/std/min over the settled runs; quantiles and max over every row, +inf for
+        // a run that did not settle or did not complete.
+        let settled: Vec<f64> = values.iter().flatten().copied().collect();
+        let all: Vec<f64> = values.iter().map(|v| v.unwrap_or(f64::INFINITY)).collect();
+        let k = settled.len();
+        (settled, all, Some((k, count)))
+    } else {
+        let ok: Vec<f64> = values
+            .iter()
+            .zip(status)
+            .filter(|(_, s)| **s == "ok")
+            .map(|(v, _)| v.expect("an ok run has every non-settling metric"))
+            .collect();
+        for (v, s) in values.iter().zip(status) {
+            assert!(*s == "ok" || v.is_none(), "a {s} row has a metric value");
+        }
+        (ok.clone(), ok, None)
+    };
+    let q = sorted(quantiled);
+    let (fr, lo, hi) = match fraction {
+        Some((k, n)) => {
+            let (lo, hi) = wilson(k, n);
+            (Some(k as f64 / n as f64), Some(lo), Some(hi))
+        }
+        None => (None, None, None),
+    };
+    [
+        Some(count as f64),
+        Some(ok_count as f64),
+        fr,
+        lo,
+        hi,
+        mean(&over),
+        std_dev(&over),
+        over.iter().copied().reduce(f64::min),
+        quantile(&q, 0.05),
+        quantile(&q, 0.50),
+        quantile(&q, 0.90),
+        quantile(&q, 0.95),
+        quantile(&q, 0.99),
+        q.last().copied(),
+    ]
+}
+
+/// summary.parquet equals the statistics recomputed here from runs.parquet.
+fn assert_summary_matches(runs: &DataFrame, summary: &DataFrame, controllers: &[&str]) {
+    let ctrl = texts(runs, "controller");
+    let status = texts(runs, "status");
+    let keys: Vec<(String, String)> = texts(summary, "controller").into_iter().zip(texts(summary, "metric")).collect();
+    let expected_keys: Vec<(String, String)> =
+        controllers.iter().flat_map(|c| METRIC_NAMES.iter().map(move |m| (c.to_string(), m.clone()))).collect();
+    assert_eq!(keys, expected_keys, "summary.parquet rows: by controller, then metric in runs.parquet order");
+    let stats: Vec<Vec<Option<f64>>> = STAT_NAMES.iter().map(|s| f64s(summary, s)).collect();
+    for (row, (c, m)) in keys.iter().enumerate() {
+        let mine: Vec<usize> = (0..ctrl.len()).filter(|&i| ctrl[i] == *c).collect();
+        let all = f64s(runs, m);
+        let values: Vec<Option<f64>> = mine.iter().map(|&i| all[i]).collect();
+        let st: Vec<&str> = mine.iter().map(|&i| status[i].as_str()).collect();
+        let want = expected_stats(&values, &st, is_settle_metric(m));
+        for (k, stat) in STAT_NAMES.iter().enumerate() {
+            let got = stats[k][row];
+            assert!(close(got, want[k]), "{c} {m} {stat}: summary.parquet has {got:?}, recomputed {:?}", want[k]);
+        }
+    }
+}
+
+/// paired.parquet equals AFT minus PD-H-infinity recomputed here from runs.parquet.
+fn assert_paired_matches(runs: &DataFrame, paired: &DataFrame) {
+    let (run, ctrl, status) = (u64s(runs, "run"), texts(runs, "controller"), texts(runs, "status"));
+    let row_of = |controller: &str| -> BTreeMap<u64, usize> {
+        (0..run.len()).filter(|&i| ctrl[i] == controller).map(|i| (run[i], i)).collect()
+    };
+    let (aft, pd) = (row_of("aft"), row_of("pd_hinf"));
+    // Runs flown by both with status ok on both sides.
+    let both_ok: Vec<(usize, usize)> = aft
+        .iter()
+        .filter_map(|(r, &a)| pd.get(r).map(|&b| (a, b)))
+        .filter(|&(a, b)| status[a] == "ok" && status[b] == "ok")
+        .collect();
+    assert_eq!(texts(paired, "metric"), METRIC_NAMES.to_vec(), "paired.parquet: one row per metric, in order");
+    let col = |name: &str| f64s(paired, name);
+    let (n_compared, n_pairs) = (col("n_compared"), col("n_pairs"));
+    let (diff_mean, diff_p50, diff_p95, better) =
+        (col("diff_mean"), col("diff_p50"), col("diff_p95"), col("aft_better_fraction"));
+    for (row, m) in METRIC_NAMES.iter().enumerate() {
+        let values = f64s(runs, m);
+        let settle = is_settle_metric(m);
+        let diffs: Vec<f64> = both_ok.iter().filter_map(|&(a, b)| Some(values[a]? - values[b]?)).collect();
+        let as_inf = |v: Option<f64>| {
+            if settle { v.unwrap_or(f64::INFINITY) } else { v.expect("an ok run has every non-settling metric") }
+        };
+        let wins = both_ok.iter().filter(|&&(a, b)| as_inf(values[a]) < as_inf(values[b])).count();
+        let d = sorted(diffs.clone());
+        let checks = [
+            ("n_compared", n_compared[row], Some(both_ok.len() as f64)),
+            ("n_pairs", n_pairs[row], Some(diffs.len() as f64)),
+            ("diff_mean", diff_mean[row], mean(&diffs)),
+            ("diff_p50", diff_p50[row], quantile(&d, 0.5)),
+            ("diff_p95", diff_p95[row], quantile(&d, 0.95)),
+            ("aft_better_fraction", better[row], (!both_ok.is_empty()).then(|| wins as f64 / both_ok.len() as f64)),
+        ];
+        for (name, got, want) in checks {
+            assert!(close(got, want), "{m} {name}: paired.parquet has {got:?}, recomputed {want:?}");
+        }
+    }
+}
+
+/// The p_* columns of runs.parquet, one vector of bit patterns per column.
+fn param_bits(df: &DataFrame) -> Vec<Vec<Option<u64>>> {
+    PARAM_NAMES.iter().map(|p| f64s(df, p).into_iter().map(|v| v.map(f64::to_bits)).collect()).collect()
+}
+
+/// ci_smoke with `--runs 40`, flown once and shared by the tests that only read it.
+struct Smoke40 {
+    runs: DataFrame,
+    summary: DataFrame,
+    paired: DataFrame,
+}
+
+fn smoke40() -> &'static Smoke40 {
+    static CELL: OnceLock<Smoke40> = OnceLock::new();
+    CELL.get_or_init(|| {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("out");
+        run_gated(&smoke_file(), &out, &["--runs", "40"]);
+        Smoke40 {
+            runs: read_parquet(&out.join("runs.parquet")),
+            summary: read_parquet(&out.join("summary.parquet")),
+            paired: read_parquet(&out.join("paired.parquet")),
+        }
+    })
+}
+
+// ---------------------------------------------------------------------------------------
+// Tests.
+
+/// Oracle: identity; the outputs must not depend on the number of rayon threads.
+#[test]
+fn outputs_do_not_depend_on_the_thread_count() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut outs = Vec::new();
+    for threads in ["1", "2"] {
+        let out = tmp.path().join(format!("threads{threads}"));
+        let args = ["run", "campaigns/ci_smoke.yaml", "--out", out.to_str().unwrap(), "--quiet"];
+        let o = prox_mc_env(&args, &[("RAYON_NUM_THREADS", threads)]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let manifest = read_json(&out.join("manifest.json"));
+        assert_eq!(manifest["threads"].as_u64(), Some(threads.parse().unwrap()), "RAYON_NUM_THREADS was not applied");
+        outs.push(out);
+    }
+    for file in ["runs.parquet", "summary.parquet", "paired.parquet"] {
+        let (a, b) = (read_parquet(&outs[0].join(file)), read_parquet(&outs[1].join(file)));
+        assert!(a.height() > 0);
+        assert!(a.equals_missing(&b), "{file} differs between 1 and 2 threads:\n{a}\n{b}");
+    }
+    // The module doc of `campaign` promises the very bytes of runs.parquet.
+    let bytes = |d: &Path| std::fs::read(d.join("runs.parquet")).unwrap();
+    assert!(bytes(&outs[0]) == bytes(&outs[1]), "runs.parquet bytes differ between 1 and 2 threads");
+}
+
+/// Oracle: keyed streams; dispersing one more parameter changes only that parameter's draws.
+#[test]
+fn dispersing_another_parameter_leaves_the_other_draws_unchanged() {
+    let base = short_smoke(&smoke_text());
+    let fixed = "  position_m: [3.0, 3.0, 3.0]         # fixed";
+    let variants = [
+        ("  position_m: {normal_vector: {mean: [3.0, 3.0, 3.0], std: [0.2, 0.2, 0.2]}}", &[1, 2, 3][..]),
+        ("  position_m: [3.0, 3.0, {uniform: {min: 2.0, max: 4.0}}]", &[3][..]),
+    ];
+    let original = prox_mc::config::parse(&base).unwrap();
+    assert_eq!(original.runs, 8);
+    let rows = |c: &prox_mc::config::Campaign| -> Vec<prox_mc::sink::RunRow> {
+        (0..c.runs).flat_map(|run| prox_mc::campaign::fly_run(c, run)).collect()
+    };
+    let before = rows(&original);
+    assert_eq!(before.len(), 16);
+    for (replacement, components) in variants {
+        let changed: Vec<String> = components.iter().map(|i| format!("p_target_position_m_{i}")).collect();
+        let variant = prox_mc::config::parse(&edit(&base, fixed, replacement)).unwrap();
+        let after = rows(&variant);
+        assert_eq!(after.len(), before.len());
+        for (b, a) in before.iter().zip(&after) {
+            assert_eq!((b.record.run, b.record.controller), (a.record.run, a.record.controller));
+            let (pb, pa) = (b.params.expect("drawn"), a.params.expect("drawn"));
+            for (k, name) in PARAM_NAMES.iter().enumerate() {
+                if changed.contains(name) {
+                    assert_eq!(pb[k], 3.0, "{name} is fixed at 3 in ci_smoke");
+                    assert_ne!(pb[k].to_bits(), pa[k].to_bits(), "run {}: {name} was dispersed", a.record.run);
+                } else {
+                    assert_eq!(
+                        pb[k].to_bits(),
+                        pa[k].to_bits(),
+                        "run {}: {name} moved when target.position_m was dispersed ({replacement})",
+                        a.record.run
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Oracle: summary.parquet recomputed by hand from runs.parquet (sort, type-7 quantiles,
+/// two-pass std, Wilson interval), by the null/inf rules of the `summary` module doc.
+#[test]
+fn summary_statistics_match_a_recomputation_from_runs_parquet() {
+    let s = smoke40();
+    assert_eq!(s.runs.height(), 80);
+    assert_summary_matches(&s.runs, &s.summary, &["aft", "pd_hinf"]);
+    // The data exercise the +inf rule: some settling time never settles.
+    let unsettled =
+        METRIC_NAMES.iter().filter(|m| is_settle_metric(m)).any(|m| s.runs.column(m).unwrap().null_count() > 0);
+    assert!(unsettled, "ci_smoke x 40 was expected to contain an unsettled error; the +inf rule is untested");
+}
+
+/// Oracle: paired.parquet recomputed by hand from runs.parquet, by the `paired_frame` doc.
+#[test]
+fn paired_statistics_match_a_recomputation_from_runs_parquet() {
+    let s = smoke40();
+    assert_paired_matches(&s.runs, &s.paired);
+}
+
+/// Oracle: the gate's verdict follows from the statistic; a failed gate is exit code 1,
+/// `"passed": false` and a `<failure` per failed gate in junit.xml.
+#[test]
+fn a_failing_gate_exits_1_and_is_reported_in_junit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let gate = "  - {controller: aft, metric: q_e_settle_s, stat: p95, max: 30.0}";
+    let impossible = format!("{gate}\n  - {{controller: aft, metric: q_e_settle_s, stat: p50, max: 0.001}}");
+    let file = write_campaign(tmp.path(), "failing.yaml", &edit(&smoke_text(), gate, &impossible));
+    let out = tmp.path().join("failing");
+    let o = run_campaign(&file, &out, &["--runs", "2"], 1);
+    assert!(stdout(&o).contains("FAIL"), "{}", stdout(&o));
+    for f in ["runs.parquet", "summary.parquet", "paired.parquet", "manifest.json"] {
+        assert!(out.join(f).exists(), "a failed gate still writes {f}");
+    }
+    let json = read_json(&out.join("thresholds.json"));
+    assert_eq!(json["passed"], false);
+    let gates = json["gates"].as_array().unwrap();
+    assert_eq!(gates.len(), 3);
+    let summary = prox_mc::summary::SummaryTable::from_frame(&read_parquet(&out.join("summary.parquet"))).unwrap();
+    let p50 = summary.get("aft", "q_e_settle_s", "p50").unwrap();
+    assert_eq!(gates[2]["stat"], "p50");
+    assert_eq!(gates[2]["value"].as_f64(), Some(p50));
+    assert_eq!(gates[2]["passed"], false, "p50 = {p50} cannot be <= 0.001 s");
+    let failed = gates.iter().filter(|g| g["passed"] == false).count();
+    let junit = read(&out.join("junit.xml"));
+    assert_eq!(junit.matches("<failure").count(), failed, "{junit}");
+    assert_eq!(junit.matches("<testcase").count(), 3, "{junit}");
+    assert_eq!(read_json(&out.join("manifest.json"))["gates_passed"], false);
+
+    // The shipped smoke campaign passes: exit 0, no failure.
+    let out = tmp.path().join("passing");
+    run_campaign(&smoke_file(), &out, &[], 0);
+    assert_eq!(read_json(&out.join("thresholds.json"))["passed"], true);
+    let junit = read(&out.join("junit.xml"));
+    assert!(!junit.contains("<failure"), "{junit}");
+    assert_eq!(junit.matches("<testcase").count(), 2, "{junit}");
+    assert_eq!(read_json(&out.join("manifest.json"))["gates_passed"], true);
+}
+
+/// Apply `edit` to ci_smoke, `run` it (with `extra` arguments) and expect exit code 2, a
+/// message containing every `needle`, and no output directory.
+fn rejects(edit: impl Fn(&str) -> String, extra: &[&str], needles: &[&str]) {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = write_campaign(tmp.path(), "bad.yaml", &edit(&smoke_text()));
+    let out = tmp.path().join("out");
+    let o = run_campaign(&file, &out, extra, 2);
+    let err = stderr(&o);
+    for needle in needles {
+        assert!(err.contains(needle), "message lacks {needle:?}:\n{err}");
+    }
+    assert!(!out.exists(), "invalid input must write nothing");
+}
+
+/// Oracle: the validation rules; invalid input is exit code 2, names the field, writes nothing.
+#[test]
+fn invalid_campaigns_exit_2_name_the_field_and_write_nothing() {
+    let velocity = "{normal: {mean: 0.0, std: 0.01}}";
+    rejects(
+        |t| edit(t, velocity, "{normal: {mean: 0.0, std: -0.01}}"),
+        &[],
+        &["chaser.velocity_m_s[1]", "std = -0.01 must be >= 0"],
+    );
+    rejects(
+        |t| edit(t, "{uniform: {min: 0.2, max: 0.4}}", "{uniform: {min: 0.4, max: 0.2}}"),
+        &[],
+        &["target.rate_rad_s.magnitude", "min = 0.4 must be < max = 0.2"],
+    );
+    rejects(|t| edit(t, "min: 170.0, max: 230.0", "min: 230.0, max: 230.0"), &[], &["chaser.mass_kg", "must be < max"]);
+    rejects(|t| edit(t, "runs: 8 ", "runs: 0 "), &[], &["runs = 0", "between 1 and"]);
+    rejects(
+        |t| edit(t, "  docking_offset_m:", "  docking_ofset_m: [0.0, 0.0, 0.0]\n  docking_offset_m:"),
+        &[],
+        &["docking_ofset_m"],
+    );
+    rejects(
+        |t| edit(t, "metric: q_e_settle_s, stat: p95", "metric: q_e_settling_s, stat: p95"),
+        &[],
+        &["thresholds[1].metric", "q_e_settling_s"],
+    );
+    rejects(
+        |t| edit(t, "stat: p95, max: 30.0", "stat: p95, max: 30.0, min: 1.0"),
+        &[],
+        &["thresholds[1].max", "exactly one of max and min"],
+    );
+    rejects(
+        |t| edit(t, "{log_normal: {median: 300.0, sigma: 0.1}}", "{normal: {mean: 300.0, std: 10.0}}"),
+        &[],
+        &["target.mass_kg", "a normal can draw any value"],
+    );
+    rejects(|t| t.to_string(), &["--runs", "0"], &["--runs", "between 1 and"]);
+}
+
+/// Oracle: the status of every row; a diverged run has no metrics, a message and a time,
+/// does not stop the campaign, and is counted as such in summary.parquet and manifest.json.
+#[test]
+fn diverged_runs_are_recorded_and_counted_and_the_campaign_completes() {
+    // Positive gains pass validation, but 1/a2 = 1111 puts the PD translational loop's fast
+    // pole (kd1 / (a2 m) ~ 2800 /s) at the edge of RK4's stability at 1 ms: the runs of a
+    // light chaser blow up, the others are flown to the end. AFT is untouched.
+    let tmp = tempfile::tempdir().unwrap();
+    let text = edit(&smoke_text(), "  pd_hinf: {}", "  pd_hinf: {gains: {a2: 9.0e-4}}");
+    let gate = "  - {controller: aft, metric: q_e_settle_s, stat: p95, max: 30.0}";
+    let text = edit(
+        &text,
+        gate,
+        &format!("{gate}\n  - {{controller: pd_hinf, metric: force_peak_n, stat: ok_count, min: 8}}"),
+    );
+    let file = write_campaign(tmp.path(), "diverging.yaml", &text);
+    let out = tmp.path().join("out");
+    let o = prox_mc(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+
+    let runs = read_parquet(&out.join("runs.parquet"));
+    assert_eq!(runs.height(), 16, "every (run, controller) has a row");
+    let (ctrl, status, message, at) =
+        (texts(&runs, "controller"), texts(&runs, "status"), strs(&runs, "message"), f64s(&runs, "diverged_at_s"));
+    let diverged: Vec<usize> = (0..runs.height()).filter(|&i| status[i] == "diverged").collect();
+    assert!(!diverged.is_empty(), "the campaign was built to make PD-H-infinity diverge");
+    for i in 0..runs.height() {
+        assert!(["ok", "diverged"].contains(&status[i].as_str()), "row {i}: status {}", status[i]);
+        let is_div = status[i] == "diverged";
+        assert_eq!(message[i].is_some(), is_div, "row {i}: a message exactly when diverged: {:?}", message[i]);
+        assert_eq!(at[i].is_some(), is_div, "row {i}: diverged_at_s exactly when diverged");
+        if is_div {
+            assert!(message[i].as_ref().is_some_and(|m| !m.is_empty()));
+            assert!((0.0..=40.0).contains(&at[i].unwrap()), "row {i}: diverged at {:?}", at[i]);
+            for m in METRIC_NAMES.iter() {
+                assert_eq!(f64s(&runs, m)[i], None, "row {i}: a diverged run has no {m}");
+            }
+        }
+    }
+    // The p_* values of a diverged row are still those of its drawn scenario.
+    let bits = param_bits(&runs);
+    for column in &bits {
+        for pair in column.chunks(2) {
+            assert!(pair[0].is_some() && pair[0] == pair[1]);
+        }
+    }
+    assert_summary_matches(&runs, &read_parquet(&out.join("summary.parquet")), &["aft", "pd_hinf"]);
+    assert_paired_matches(&runs, &read_parquet(&out.join("paired.parquet")));
+
+    // The manifest counts what runs.parquet holds.
+    let manifest = read_json(&out.join("manifest.json"));
+    for c in ["aft", "pd_hinf"] {
+        let count = |s: &str| (0..runs.height()).filter(|&i| ctrl[i] == c && status[i] == s).count() as u64;
+        let counts = &manifest["status_counts"][c];
+        assert_eq!(counts["ok"].as_u64(), Some(count("ok")), "{c}: {counts}");
+        assert_eq!(counts["diverged"].as_u64(), Some(count("diverged")), "{c}: {counts}");
+        assert_eq!(counts["sample_failed"].as_u64(), Some(0), "{c}: {counts}");
+    }
+    // The pd_hinf ok_count gate passes exactly when no PD run diverged; the exit code follows.
+    let pd_ok = (0..runs.height()).filter(|&i| ctrl[i] == "pd_hinf" && status[i] == "ok").count();
+    let json = read_json(&out.join("thresholds.json"));
+    assert_eq!(json["gates"][2]["value"].as_f64(), Some(pd_ok as f64));
+    assert_eq!(json["gates"][2]["passed"], pd_ok >= 8);
+    let passed = json["passed"].as_bool().unwrap();
+    assert_eq!(o.status.code(), Some(if passed { 0 } else { 1 }), "{}", stderr(&o));
+}
+
+/// Oracle: identity; a refused second run leaves every file byte-identical.
+#[test]
+fn a_non_empty_output_directory_is_refused_without_force() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    run_gated(&smoke_file(), &out, &["--runs", "2"]);
+    let before = snapshot(&out);
+    assert!(before.contains_key("runs.parquet") && before.contains_key("manifest.json"), "{:?}", before.keys());
+
+    let again = run_campaign(&smoke_file(), &out, &["--runs", "2"], 2);
+    assert!(stderr(&again).contains("--force"), "{}", stderr(&again));
+    assert!(snapshot(&out) == before, "a refused run changed the output directory");
+
+    run_gated(&smoke_file(), &out, &["--runs", "2", "--force"]);
+    let after = snapshot(&out);
+    assert_eq!(after.keys().collect::<Vec<_>>(), before.keys().collect::<Vec<_>>(), "no temporaries left behind");
+    assert!(after["runs.parquet"] == before["runs.parquet"], "the same campaign rewrites the same runs.parquet");
+}
+
+/// Oracle: identities of the keyed streams (same seed, same data; a run does not depend on
+/// how many runs there are) and the manifest recording the overrides.
+#[test]
+fn seeds_and_overrides_determine_the_draws_and_are_recorded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seed = smoke().seed;
+    let (file_seed, other_seed) = (seed.to_string(), (seed + 1).to_string());
+    let mut frames = Vec::new();
+    for (name, extra) in [
+        ("default", vec!["--runs", "3"]),
+        ("same", vec!["--runs", "3", "--seed", file_seed.as_str()]),
+        ("other", vec!["--runs", "3", "--seed", other_seed.as_str()]),
+    ] {
+        let out = tmp.path().join(name);
+        run_gated(&smoke_file(), &out, &extra);
+        let manifest = read_json(&out.join("manifest.json"));
+        let seed: u64 = extra.get(3).map_or(file_seed.as_str(), |s| s).parse().unwrap();
+        assert_eq!(manifest["runs"].as_u64(), Some(3), "{name}");
+        assert_eq!(manifest["campaign"]["runs"].as_u64(), Some(3), "{name}");
+        assert_eq!(manifest["seed"].as_u64(), Some(seed), "{name}");
+        assert_eq!(manifest["campaign"]["seed"].as_u64(), Some(seed), "{name}");
+        frames.push(read_parquet(&out.join("runs.parquet")));
+    }
+    let (default, same, other) = (&frames[0], &frames[1], &frames[2]);
+    assert_eq!(default.height(), 6);
+    assert!(default.equals_missing(same), "the file's seed given explicitly changed the data");
+    // Runs 0..3 of a 40-run campaign are the 3-run campaign.
+    assert!(smoke40().runs.slice(0, 6).equals_missing(default), "a run's result depends on the number of runs");
+
+    // Another seed: every continuously dispersed parameter moves in every run, fixed ones stay.
+    for p in ["p_chaser_mass_kg", "p_target_mass_kg", "p_chaser_position_m_1", "p_disturbance_force_phase_rad"] {
+        for (a, b) in f64s(default, p).iter().zip(f64s(other, p)) {
+            assert_ne!(*a, b, "{p} did not change with the seed");
+        }
+    }
+    for p in ["p_target_position_m_1", "p_target_docking_offset_m_2", "p_disturbance_torque_frequency_rad_s"] {
+        assert_eq!(f64s(default, p), f64s(other, p), "fixed {p} changed with the seed");
+    }
+}
+
+/// Oracle: the layout contract; one row per (run, controller) in that order, with the
+/// same applied scenario on both rows of a run, across more than one row group.
+#[test]
+fn rows_are_sorted_by_run_and_controller_and_share_the_scenario() {
+    let tmp = tempfile::tempdir().unwrap();
+    let runs_n = prox_mc::campaign::CHUNK_RUNS + 44; // two chunks
+    let text = short_smoke(&smoke_text());
+    let file = write_campaign(tmp.path(), "short.yaml", &text);
+    let out = tmp.path().join("out");
+    run_gated(&file, &out, &["--runs", &runs_n.to_string()]);
+    let runs = read_parquet(&out.join("runs.parquet"));
+    let c = prox_mc::config::parse(&text).unwrap();
+    let names: Vec<&str> = c.controllers.iter().map(|s| s.kind().name()).collect();
+    assert_eq!(names, ["aft", "pd_hinf"]);
+    assert_eq!(runs.height() as u64, runs_n * names.len() as u64);
+    let (run, ctrl) = (u64s(&runs, "run"), texts(&runs, "controller"));
+    for i in 0..runs.height() {
+        assert_eq!((run[i], ctrl[i].as_str()), ((i / 2) as u64, names[i % 2]), "row {i}");
+    }
+    let bits = param_bits(&runs);
+    for r in 0..runs_n as usize {
+        let drawn = c.spec.draw(c.seed, r as u64).unwrap().params();
+        for (k, name) in PARAM_NAMES.iter().enumerate() {
+            let want = Some(drawn[k].to_bits());
+            assert_eq!((bits[k][2 * r], bits[k][2 * r + 1]), (want, want), "run {r}: {name}");
+        }
+    }
+}
+
+/// Oracle: round trip; `check` prints a campaign that re-parses to the same resolved file.
+#[test]
+fn check_prints_a_resolved_campaign_that_reparses_and_writes_nothing() {
+    let cwd = tempfile::tempdir().unwrap();
+    let file = smoke_file();
+    let original = smoke();
+    for (extra, runs, seed) in [(vec![], original.runs, original.seed), (vec!["--runs", "5", "--seed", "3"], 5, 3)] {
+        let mut args = vec!["check", file.to_str().unwrap()];
+        args.extend(extra);
+        let o = Command::new(env!("CARGO_BIN_EXE_prox-mc")).args(&args).current_dir(cwd.path()).output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let text = stdout(&o);
+        assert!(text.trim_end().lines().last().unwrap().starts_with('#'), "{text}");
+        let parsed = prox_mc::config::parse(&text).unwrap_or_else(|e| panic!("{e:?}\n{text}"));
+        assert_eq!((parsed.runs, parsed.seed), (runs, seed));
+        let mut want = original.resolved.clone();
+        want.runs = runs;
+        want.seed = seed;
+        assert_eq!(serde_json::to_value(&parsed.resolved).unwrap(), serde_json::to_value(&want).unwrap());
+        assert_eq!(parsed.spec, original.spec, "the re-parsed campaign draws from the same distributions");
+    }
+    assert_eq!(std::fs::read_dir(cwd.path()).unwrap().count(), 0, "check wrote into its working directory");
+}
+
+/// Oracle: the JSON Schema is JSON and describes the top-level keys.
+#[test]
+fn schema_is_json_describing_the_campaign_keys() {
+    let o = prox_mc(&["schema"]);
+    assert_eq!(o.status.code(), Some(0));
+    let schema: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(schema["$schema"].is_string(), "{schema}");
+    for key in ["runs", "seed", "thresholds", "chaser", "target", "sim", "bands"] {
+        assert!(schema["properties"].get(key).is_some(), "the schema lacks {key}");
+    }
+}
+
+/// Under `--force`, a run removes the prox-mc outputs an earlier command left that it did
+/// not write itself (a stale junit.xml would mislead CI), and never touches other files.
+#[test]
+fn force_removes_stale_outputs_and_keeps_user_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let failing = edit(&short_smoke(&smoke_text()), "stat: p95, max: 30.0}", "stat: p50, max: 0.0001}");
+    run_campaign(&write_campaign(tmp.path(), "fail.yaml", &failing), &out, &["--runs", "2"], 1);
+    assert!(out.join("junit.xml").exists() && out.join("paired.parquet").exists());
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+
+    let text = short_smoke(&smoke_text());
+    let no_gates = edit(&text[..text.find("thresholds:").unwrap()], "  pd_hinf: {}", "");
+    run_campaign(&write_campaign(tmp.path(), "nogates.yaml", &no_gates), &out, &["--runs", "2", "--force"], 0);
+    let names: Vec<String> = snapshot(&out).into_keys().collect();
+    assert_eq!(names, ["manifest.json", "notes.txt", "runs.parquet", "summary.parquet"]);
+    assert_eq!(read(&out.join("notes.txt")), "mine");
+    let files = read_json(&out.join("manifest.json"))["files"].clone();
+    assert_eq!(files, serde_json::json!(["runs.parquet", "summary.parquet", "manifest.json"]));
+}

@@ -162,3 +162,40 @@ fn usage_errors_exit_2_and_help_documents_the_exit_codes() {
         assert!(help.contains(code), "--help lacks exit code line {code:?}");
     }
 }
+
+/// The README's robustness results are what `prox-mc run campaigns/robustness.yaml`
+/// prints (everything but the wall-time header and the output path), and the shipped
+/// gates pass: this is also the end-to-end run of the main job.
+#[test]
+fn readme_robustness_results_match_what_run_prints() {
+    let readme = read(&repo().join("README.md"));
+    let start = "<!-- run:robustness -->\n";
+    let begin = readme.find(start).expect("README lacks the robustness marker") + start.len();
+    let end = begin + readme[begin..].find("<!-- /run -->").expect("closing marker");
+    let body = readme[begin..end].trim().trim_start_matches("```text").trim_end_matches("```").trim();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("robustness");
+    let run = prox_mc(&["run", "campaigns/robustness.yaml", "--quiet", "--out", out.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert_eq!(
+        run.status.code(),
+        Some(0),
+        "the shipped gates must pass: {stdout}{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(
+        stdout.contains(body),
+        "README robustness results are stale: rerun `prox-mc run campaigns/robustness.yaml`\n{stdout}"
+    );
+}
+
+#[test]
+fn sim_refuses_a_campaign_without_a_nominal_scenario() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("rob");
+    let run = prox_mc(&["sim", "campaigns/robustness.yaml", "--out", out.to_str().unwrap()]);
+    assert_eq!(run.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains("target.attitude_q") && stderr.contains("prox-mc run"), "{stderr}");
+    assert!(!out.exists(), "nothing is written");
+}

@@ -1,1 +1,197 @@
-//! Campaign-file tests (being written).
+//! Campaign files: every dispersion form parses, draws from its own keyed stream, stays in
+//! its support, and bad input is reported with its place and rule.
+
+use super::common::{read, repo};
+use prox_mc::config::{self, Campaign, ParseError};
+use prox_mc::sampling::{Scalar, stream};
+use prox_mc::scenario::PARAM_NAMES;
+use rand::RngExt;
+
+fn smoke_text() -> String {
+    read(&repo().join("campaigns/ci_smoke.yaml"))
+}
+
+fn parse(text: &str) -> Campaign {
+    match config::parse(text) {
+        Ok(c) => c,
+        Err(ParseError::Yaml(m)) => panic!("{m}"),
+        Err(ParseError::Invalid(e)) => panic!("{e:?}"),
+    }
+}
+
+fn invalid(text: &str) -> Vec<String> {
+    match config::parse(text) {
+        Err(ParseError::Invalid(e)) => e.iter().map(ToString::to_string).collect(),
+        Err(ParseError::Yaml(m)) => vec![m],
+        Ok(_) => panic!("accepted an invalid campaign"),
+    }
+}
+
+fn param(params: &[f64], name: &str) -> f64 {
+    params[PARAM_NAMES.iter().position(|n| n == name).unwrap_or_else(|| panic!("no column {name}"))]
+}
+
+/// Oracle: the applied values equal draws made directly from the documented streams
+/// (seed, run, YAML path), so the keying is what the docs say.
+#[test]
+fn each_parameter_draws_from_the_stream_of_its_yaml_path() {
+    let c = parse(&smoke_text());
+    for run in [0, 3, 7] {
+        let p = c.spec.draw(c.seed, run).unwrap().params();
+        let mass = Scalar::TruncatedNormal { mean: 200.0, std: 10.0, min: 170.0, max: 230.0 };
+        assert_eq!(param(&p, "p_chaser_mass_kg"), mass.draw(c.seed, run, "chaser.mass_kg"));
+        let vy = Scalar::Normal { mean: 0.0, std: 0.01 }.draw(c.seed, run, "chaser.velocity_m_s[1]");
+        assert_eq!(param(&p, "p_chaser_velocity_m_s_2"), vy);
+        let ax = Scalar::Uniform { min: 0.1, max: 0.3 }.draw(c.seed, run, "disturbance.force.amplitude_n[0]");
+        assert_eq!(param(&p, "p_disturbance_force_amplitude_n_1"), ax);
+        let u: f64 = stream(c.seed, run, "disturbance.force.phase_rad").random();
+        assert_eq!(param(&p, "p_disturbance_force_phase_rad"), std::f64::consts::TAU * u);
+        // fixed values are applied as written
+        assert_eq!(param(&p, "p_target_position_m_1"), 3.0);
+        assert_eq!(param(&p, "p_chaser_velocity_m_s_1"), 0.0);
+    }
+}
+
+/// Invariants over many draws: every sample lies in its distribution's support.
+#[test]
+fn draws_stay_in_their_supports_and_bodies_stay_rigid() {
+    let c = parse(&smoke_text());
+    let about = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(-0.93, 0.2, 0.1, 0.3));
+    for run in 0..2000 {
+        let s = c.spec.draw(c.seed, run).unwrap();
+        assert!((170.0..=230.0).contains(&s.chaser.mass_kg));
+        assert!(s.target.mass_kg > 0.0);
+        let w = s.target0.w_b.norm();
+        assert!((0.2..=0.4).contains(&w), "tumble {w}");
+        let f = s.disturbance.force.frequency_rad_s;
+        assert!([0.5, 1.0, 2.0].contains(&f), "choice drew {f}");
+        for q in [s.chaser0.q_bi, s.target0.q_bi] {
+            assert!((q.norm() - 1.0).abs() < 1e-12);
+        }
+        let q = nalgebra::UnitQuaternion::from_quaternion(s.target0.q_bi);
+        assert!(about.angle_to(&q).to_degrees() <= 30.0 + 1e-9, "run {run} outside max_angle_deg");
+        for j in [s.chaser.inertia.matrix(), s.target.inertia.matrix()] {
+            let mut p: Vec<f64> = j.symmetric_eigenvalues().iter().copied().collect();
+            p.sort_by(f64::total_cmp);
+            assert!(p[0] > 0.0 && p[0] + p[1] >= p[2] * (1.0 - 1e-12), "run {run}: {p:?}");
+        }
+    }
+}
+
+/// Identity: with zero spread, `scale_with_mass` gives exactly nominal * m / m_nominal.
+#[test]
+fn inertia_scales_with_the_drawn_mass() {
+    let text = smoke_text()
+        .replace("principal_std_pct: 5.0", "principal_std_pct: 0.0")
+        .replace("axis_std_deg: 2.0", "axis_std_deg: 0.0");
+    let c = parse(&text);
+    let nominal = nalgebra::Matrix3::new(75.0, -28.1, -28.1, -28.1, 75.0, -28.1, -28.1, -28.1, 75.0);
+    for run in 0..20 {
+        let s = c.spec.draw(c.seed, run).unwrap();
+        let expected = nominal * (s.chaser.mass_kg / 200.0);
+        let err = (s.chaser.inertia.matrix() - expected).amax();
+        assert!(err < 1e-10 * expected.amax(), "run {run}: {err}");
+    }
+}
+
+/// A file without dispersions draws its nominal scenario in every run.
+#[test]
+fn a_fixed_campaign_draws_its_nominal_scenario() {
+    let c = config::load(&repo().join("campaigns/paper_case1.yaml")).unwrap();
+    let nominal = c.nominal().unwrap();
+    for (seed, run) in [(0, 0), (5, 17), (u64::MAX, 123_456)] {
+        assert_eq!(c.spec.draw(seed, run).unwrap(), nominal);
+    }
+}
+
+#[test]
+fn uniform_attitudes_and_directions_have_no_nominal() {
+    let c = config::load(&repo().join("campaigns/robustness.yaml")).unwrap();
+    let message = c.nominal().unwrap_err().to_string();
+    assert!(message.contains("target.attitude_q") && message.contains("target.rate_rad_s"), "{message}");
+}
+
+#[test]
+fn unknown_keys_and_wrong_shapes_give_line_and_column() {
+    let cases = [
+        ("median: 300.0, sigma: 0.1", "median: 300.0, sigmaa: 0.1", "unknown field `sigmaa`"),
+        ("axis_std_deg: 5.0", "axis_std_dg: 5.0", "unknown field `axis_std_dg`"),
+        ("position_m: [3.0, 3.0, 3.0]", "position_m: [3.0, 3.0]", "invalid length 2"),
+        ("magnitude: {uniform", "magnitudes: {uniform", "unknown field `magnitudes`"),
+        (
+            "{log_normal: {median: 300.0, sigma: 0.1}}",
+            "{log_normal: {median: 300.0, sigma: 0.1}, normal: {mean: 1, std: 1}}",
+            "exactly one of",
+        ),
+        ("max_angle_deg: 30.0}", "max_angle_deg: 30.0, angle_std_deg: 1.0}", "not both"),
+        ("seed: 20261213", "seed: -1", "seed"),
+    ];
+    for (from, to, expect) in cases {
+        let text = smoke_text();
+        assert!(text.contains(from), "fixture lacks {from}");
+        let m = invalid(&text.replacen(from, to, 1)).join("\n");
+        assert!(m.contains(expect), "{to}: {m}");
+        assert!(m.contains("line ") && m.contains(" column "), "{to}: no location in {m}");
+    }
+}
+
+/// Every domain rule is checked, and all of a file's problems are reported at once.
+#[test]
+fn every_domain_rule_is_named_at_once() {
+    let text = smoke_text()
+        .replace("runs: 8 ", "runs: 0 ")
+        .replace("std: 10.0, min: 170.0, max: 230.0", "std: -10.0, min: 270.0, max: 230.0")
+        .replace("median: 300.0, sigma: 0.1", "median: -300.0, sigma: 0.1")
+        .replace("std: [0.5, 0.5, 0.5]", "std: [0.5, -0.5, 0.5]")
+        .replace("max_angle_deg: 30.0", "max_angle_deg: 200.0")
+        .replace("principal_std_pct: 10.0", "principal_std_pct: -1.0")
+        .replace("{choice: [0.5, 1.0, 2.0]}", "{choice: []}")
+        .replace("min: 0.2, max: 0.4", "min: 0.4, max: 0.2")
+        .replace("stat: p95, max: 30.0", "stat: p97, max: 30.0");
+    let errors = invalid(&text);
+    for expect in [
+        "runs = 0",
+        "chaser.mass_kg",
+        "std = -10 must be >= 0",
+        "min = 270 must be < max = 230",
+        "target.mass_kg",
+        "chaser.position_m.normal_vector.std",
+        "target.attitude_q.max_angle_deg",
+        "target.inertia_kgm2.principal_std_pct",
+        "disturbance.force.frequency_rad_s",
+        "target.rate_rad_s.magnitude",
+        "thresholds[1].stat",
+    ] {
+        assert!(errors.iter().any(|e| e.contains(expect)), "no error mentions {expect}: {errors:#?}");
+    }
+}
+
+#[test]
+fn a_mass_must_be_positive_in_every_draw() {
+    let text = smoke_text().replace(
+        "{truncated_normal: {mean: 200.0, std: 10.0, min: 170.0, max: 230.0}}",
+        "{normal: {mean: 200.0, std: 1.0}}",
+    );
+    let errors = invalid(&text).join("\n");
+    assert!(errors.contains("chaser.mass_kg") && errors.contains("truncated_normal with min > 0"), "{errors}");
+    let text = smoke_text().replace("min: 170.0, max: 230.0", "min: -1.0, max: 230.0");
+    assert!(invalid(&text).join("\n").contains("smallest possible draw is -1"));
+}
+
+#[test]
+fn thresholds_name_real_controllers_metrics_and_stats() {
+    let gate = "  - {controller: aft, metric: q_e_settle_s, stat: p95, max: 30.0}";
+    for (bad, expect) in [
+        ("  - {controller: aft, metric: q_e_settle, stat: p95, max: 30.0}", "thresholds[1].metric"),
+        ("  - {controller: aft, metric: force_peak_n, stat: settled_fraction, min: 0.9}", "apply only to *_settle_s"),
+        ("  - {controller: aft, metric: q_e_settle_s, stat: p95}", "exactly one of max and min"),
+        ("  - {controller: aft, metric: q_e_settle_s, stat: p95, max: .nan}", "thresholds[1].max"),
+    ] {
+        let errors = invalid(&smoke_text().replace(gate, bad)).join("\n");
+        assert!(errors.contains(expect), "{bad}: {errors}");
+    }
+    let only_aft = smoke_text()
+        .replace("  pd_hinf: {}", "")
+        .replace(gate, "  - {controller: pd_hinf, metric: q_e_settle_s, stat: p95, max: 30.0}");
+    assert!(invalid(&only_aft).join("\n").contains("does not fly"));
+}
