@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Campaign benchmark: scenario pairs per second (AFT and PD-H-infinity on the same
+# scenario) and peak resident memory of `prox-mc run campaigns/robustness.yaml`, for each
+# run count given (default: 1000 20000). Builds the one profile the README and CI use.
+#
+#   bash benches/campaign.sh            # 1000 and 20000 runs
+#   bash benches/campaign.sh 1000       # one size
+#
+# Prints one markdown row per size: runs, wall s, pairs/s, threads, CPU-to-wall speedup,
+# the peak resident set at the end of the flight (manifest `vm_hwm_after_flight_kib`,
+# before the statistics phase) and over the whole process (GNU time), in MiB. Needs GNU time (/usr/bin/time, Debian package `time`) and python3.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/prox-mc-target}"
+cargo build --locked --quiet
+bin="$CARGO_TARGET_DIR/debug/prox-mc"
+sizes=("$@")
+[ ${#sizes[@]} -eq 0 ] && sizes=(1000 20000)
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+echo "| runs | wall [s] | pairs/s | threads | CPU/wall | peak RSS after flight [MiB] | peak RSS [MiB] |"
+echo "|---|---|---|---|---|---|---|"
+for n in "${sizes[@]}"; do
+  out="$work/run-$n"
+  # exit code 1 (a gate failed) is a result, not a benchmark failure
+  /usr/bin/time -f "%M" -o "$work/rss-$n" "$bin" run campaigns/robustness.yaml --runs "$n" --out "$out" --quiet >/dev/null || [ $? -eq 1 ]
+  python3 - "$out/manifest.json" "$work/rss-$n" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1]))
+rss_kib = int(open(sys.argv[2]).read().split()[-1])
+flight = m.get("vm_hwm_after_flight_kib")
+flight = f"{flight / 1024:.1f}" if flight else "n/a"
+print(f"| {m['runs']} | {m['wall_s']:.1f} | {m['runs_per_s']:.1f} | {m['threads']} | {m['cpu_to_wall_speedup']:.2f} | {flight} | {rss_kib / 1024:.1f} |")
+PY
+done
