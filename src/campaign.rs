@@ -175,10 +175,12 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
     let mut writer = RunsWriter::create(&dir, "runs.parquet")?;
     let flown = fly_all(&campaign, &progress, |rows| writer.write(rows))?;
     progress.finish_and_clear();
+    // The flight is done: clear every prox-mc output an earlier command left (under
+    // --force), so that a failure from here on never leaves old and new results mixed.
+    dir.remove_stale(&[])?;
     let runs_path = writer.finish()?;
     let hwm_flight_kib = vm_hwm_kib();
     let wall_s = t0.elapsed().as_secs_f64();
-    let finished = chrono::Utc::now();
 
     let internal =
         |e: polars::error::PolarsError| Error::Internal(format!("statistics over {}: {e}", runs_path.display()));
@@ -202,6 +204,7 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
     }
 
     let threads = rayon::current_num_threads();
+    let finished = chrono::Utc::now();
     let manifest = serde_json::json!({
         "prox_mc_version": env!("CARGO_PKG_VERSION"),
         "campaign_file": file.display().to_string(),
@@ -212,6 +215,7 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
         "started_utc": started.to_rfc3339_opts(chrono::SecondsFormat::Millis, true),
         "finished_utc": finished.to_rfc3339_opts(chrono::SecondsFormat::Millis, true),
         "wall_s": wall_s,
+        "total_wall_s": t0.elapsed().as_secs_f64(),
         "runs_per_s": campaign.runs as f64 / wall_s,
         "threads": threads,
         "cpu_to_wall_speedup": flown.busy_s / wall_s,

@@ -52,37 +52,58 @@ impl Threshold {
     }
 }
 
+/// Statistics computed over the existing values only, which a failed run does not reach.
+pub const OVER_EXISTING_VALUES: [&str; 3] = ["mean", "std", "min"];
+
 /// A gate and what the campaign made of it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Verdict {
     pub threshold: Threshold,
-    /// the statistic; `None` when there is none (no run completed), which fails the gate
+    /// the statistic; `None` when there is none (no value to summarise)
     pub value: Option<f64>,
     pub passed: bool,
+    /// why a gate failed other than by its value
+    pub note: Option<String>,
 }
 
-/// Evaluate every gate. A missing or NaN statistic fails; `+inf` (a settling quantile
-/// beyond the settled fraction) fails any `max`.
+/// Evaluate every gate. A missing or NaN statistic fails; `+inf` (a quantile beyond the
+/// completed or settled fraction) fails any `max`. A gate on `mean`, `std` or `min`, which
+/// are computed over the completed runs only, fails whenever a run did not complete, so
+/// no gate passes by ignoring failures.
 pub fn evaluate(thresholds: &[Threshold], summary: &SummaryTable) -> Vec<Verdict> {
     thresholds
         .iter()
         .map(|t| {
-            let value = summary.get(t.controller.name(), &t.metric, &t.stat);
-            let passed = match (value, t.bound) {
+            let c = t.controller.name();
+            let value = summary.get(c, &t.metric, &t.stat);
+            let mut passed = match (value, t.bound) {
                 (Some(v), Bound::Max(max)) => v <= max,
                 (Some(v), Bound::Min(min)) => v >= min,
                 (None, _) => false,
             };
-            Verdict { threshold: t.clone(), value, passed }
+            let mut note = None;
+            let (count, ok) = (summary.get(c, &t.metric, "count"), summary.get(c, &t.metric, "ok_count"));
+            if OVER_EXISTING_VALUES.contains(&t.stat.as_str())
+                && let (Some(count), Some(ok)) = (count, ok)
+                && ok < count
+            {
+                passed = false;
+                note = Some(format!("{} of {count} runs did not complete", count - ok));
+            }
+            Verdict { threshold: t.clone(), value, passed, note }
         })
         .collect()
 }
 
-fn show(v: Option<f64>) -> String {
-    match v {
-        Some(v) if v.is_infinite() => "inf (not reached)".into(),
-        Some(v) => format!("{v:.6}"),
-        None => "none (no completed run)".into(),
+fn show(v: &Verdict) -> String {
+    let value = match v.value {
+        Some(x) if x.is_infinite() => "inf (not reached)".into(),
+        Some(x) => format!("{x:.6}"),
+        None => "none (no value to summarise)".into(),
+    };
+    match &v.note {
+        Some(note) => format!("{value}; {note}"),
+        None => value,
     }
 }
 
@@ -93,13 +114,14 @@ pub fn table(verdicts: &[Verdict]) -> String {
     let _ = writeln!(out, "{:<6} {:<width$} value", "gate", "rule");
     for v in verdicts {
         let mark = if v.passed { "PASS" } else { "FAIL" };
-        let _ = writeln!(out, "{mark:<6} {:<width$} {}", v.threshold.label(), show(v.value));
+        let _ = writeln!(out, "{mark:<6} {:<width$} {}", v.threshold.label(), show(v));
     }
     out
 }
 
-/// thresholds.json: every gate with its value and verdict. Non-finite values, which JSON
-/// cannot hold, are written as the strings "inf" and "nan".
+/// thresholds.json: every gate with its value, verdict and note. `value` is a number, the
+/// string "inf", "-inf" or "nan" (which JSON numbers cannot hold), or null when there is
+/// no value.
 pub fn to_json(verdicts: &[Verdict]) -> serde_json::Value {
     let gates: Vec<serde_json::Value> = verdicts
         .iter()
@@ -122,6 +144,7 @@ pub fn to_json(verdicts: &[Verdict]) -> serde_json::Value {
                 kind: limit,
                 "value": value,
                 "passed": v.passed,
+                "note": v.note,
             })
         })
         .collect();
@@ -136,7 +159,7 @@ pub fn junit(campaign: &str, verdicts: &[Verdict]) -> Result<String, quick_junit
             TestCaseStatus::success()
         } else {
             let mut s = TestCaseStatus::non_success(NonSuccessKind::Failure);
-            s.set_message(format!("{} is {}", v.threshold.label(), show(v.value)));
+            s.set_message(format!("{} is {}", v.threshold.label(), show(v)));
             s.set_type("threshold");
             s
         };

@@ -37,9 +37,9 @@ pub fn run(file: &Path, out: Option<&Path>, force: bool) -> Result<SimOutcome, E
     let (records, trace) = fly_nominal(&campaign, &scenario);
     let params = Some(scenario.params());
     let rows: Vec<RunRow> = records.iter().map(|r| RunRow { record: r.clone(), params }).collect();
+    dir.remove_stale(&[])?;
     dir.write_frame("runs.parquet", sink::runs_frame(&rows))?;
     dir.write_frame("trace.parquet", sink::trace_frame(&trace.rows))?;
-    dir.remove_stale(&["runs.parquet", "trace.parquet"])?;
     let table = crate::report::sim_table(&campaign, &scenario, &records, &trace.rows);
     Ok(SimOutcome { campaign, records, table, out_dir: dir.path().to_path_buf() })
 }

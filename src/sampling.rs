@@ -210,7 +210,15 @@ pub fn perturb_gaussian(q0: &Quaternion<f64>, sigma_rad: f64, rng: &mut Stream) 
 pub fn perturb_within(q0: &Quaternion<f64>, max_rad: f64, rng: &mut Stream) -> Quaternion<f64> {
     let axis = uniform_direction(rng);
     let u: f64 = rng.random();
-    let g = |t: f64| t - t.sin();
+    // t - sin t, by its series below 0.01 rad where the subtraction would cancel
+    let g = |t: f64| {
+        if t < 1e-2 {
+            let t2 = t * t;
+            t * t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0))
+        } else {
+            t - t.sin()
+        }
+    };
     let target = u * g(max_rad);
     let (mut lo, mut hi) = (0.0f64, max_rad);
     for _ in 0..64 {

@@ -178,7 +178,7 @@ impl ScenarioSpec {
     pub fn draw(&self, seed: u64, run: u64) -> Result<Scenario, SampleError> {
         let (chaser, chaser0) = self.chaser.draw(seed, run, "chaser")?;
         let (target, target0) = self.target.draw(seed, run, "target")?;
-        Ok(Scenario {
+        let scenario = Scenario {
             chaser,
             target,
             chaser0,
@@ -189,7 +189,21 @@ impl ScenarioSpec {
                 force: self.force.draw(seed, run, "disturbance.force", "amplitude_n"),
                 torque: self.torque.draw(seed, run, "disturbance.torque", "amplitude_nm"),
             },
-        })
+        };
+        // Validation keeps every distribution in its domain, but an extreme one can still
+        // overflow (a log-normal with a huge sigma, say): such a run is not flown.
+        let params = scenario.params();
+        if let Some(k) = params.iter().position(|v| !v.is_finite()) {
+            return Err(SampleError { path: PARAM_NAMES[k].clone(), reason: format!("drew {}", params[k]) });
+        }
+        for (body, mass) in
+            [("p_chaser_mass_kg", scenario.chaser.mass_kg), ("p_target_mass_kg", scenario.target.mass_kg)]
+        {
+            if mass <= 0.0 {
+                return Err(SampleError { path: body.into(), reason: format!("drew a mass of {mass} kg") });
+            }
+        }
+        Ok(scenario)
     }
 
     /// The nominal scenario (every distribution at its centre, see

@@ -180,14 +180,22 @@ impl RunsWriter {
         let tmp = dir.path.join(format!(".{name}.tmp"));
         let io = |source| OutputError::Io { path: target.clone(), source };
         let file = fs::File::create(&tmp).map_err(io)?;
-        let clone = file.try_clone().map_err(io)?;
-        let schema = runs_frame(&[]).map(|df| df.schema().as_ref().clone());
-        let writer = schema
-            .and_then(|schema| {
-                ParquetWriter::new(clone).with_compression(ParquetCompression::Zstd(None)).batched(&schema)
-            })
-            .map_err(|source| OutputError::Parquet { path: target.clone(), source })?;
-        Ok(Self { writer, file, tmp, target })
+        let opened = (|| {
+            let clone = file.try_clone().map_err(io)?;
+            let schema = runs_frame(&[]).map(|df| df.schema().as_ref().clone());
+            schema
+                .and_then(|schema| {
+                    ParquetWriter::new(clone).with_compression(ParquetCompression::Zstd(None)).batched(&schema)
+                })
+                .map_err(|source| OutputError::Parquet { path: target.clone(), source })
+        })();
+        match opened {
+            Ok(writer) => Ok(Self { writer, file, tmp, target }),
+            Err(e) => {
+                let _ = fs::remove_file(&tmp);
+                Err(e)
+            }
+        }
     }
 
     /// Append one chunk of rows as a row group.

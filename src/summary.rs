@@ -33,6 +33,11 @@ fn runs(path: &Path, columns: &[&str]) -> PolarsResult<LazyFrame> {
     Ok(ParquetReader::new(file).with_columns(Some(columns)).finish()?.lazy())
 }
 
+fn clamp01(e: Expr) -> Expr {
+    let upper = when(e.clone().gt(lit(1.0))).then(lit(1.0)).otherwise(e);
+    when(upper.clone().lt(lit(0.0))).then(lit(0.0)).otherwise(upper)
+}
+
 /// summary.parquet: one row per (controller, metric), sorted by controller then metric in
 /// runs.parquet column order.
 pub fn summary_frame(runs_parquet: &Path) -> PolarsResult<DataFrame> {
@@ -40,7 +45,9 @@ pub fn summary_frame(runs_parquet: &Path) -> PolarsResult<DataFrame> {
     for (order, metric) in METRIC_NAMES.iter().enumerate() {
         let v = col(metric.as_str());
         let settle = is_settle_metric(metric);
-        let q = if settle { v.clone().fill_null(lit(f64::INFINITY)) } else { v.clone() };
+        // A null is a run that did not complete (any metric) or never settled (settling
+        // times): +inf for the quantiles and the max.
+        let q = v.clone().fill_null(lit(f64::INFINITY));
         let n = len().cast(DataType::Float64);
         let mut aggs = vec![
             len().cast(DataType::UInt64).alias("count"),
@@ -54,8 +61,9 @@ pub fn summary_frame(runs_parquet: &Path) -> PolarsResult<DataFrame> {
             let half = lit(Z95) / (lit(1.0) + z2n.clone())
                 * (p.clone() * (lit(1.0) - p.clone()) / n.clone() + z2n.clone() / (lit(4.0) * n.clone())).sqrt();
             aggs.push(p.alias("settled_fraction"));
-            aggs.push((centre.clone() - half.clone()).alias("settled_lo95"));
-            aggs.push((centre + half).alias("settled_hi95"));
+            // clipped: rounding can put a bound of an all-settled campaign a ulp past 1
+            aggs.push(clamp01(centre.clone() - half.clone()).alias("settled_lo95"));
+            aggs.push(clamp01(centre + half).alias("settled_hi95"));
         } else {
             for name in ["settled_fraction", "settled_lo95", "settled_hi95"] {
                 aggs.push(lit(NULL).cast(DataType::Float64).alias(name));
@@ -92,7 +100,9 @@ pub fn summary_frame(runs_parquet: &Path) -> PolarsResult<DataFrame> {
 /// settled); `diff_mean`, `diff_p50`, `diff_p95` are over those. `aft_better_fraction` is
 /// the fraction of runs where both completed (`n_compared`) in which the AFT value is
 /// lower, a never-settled error counting as `+inf` (so a tie of two unsettled runs is not
-/// a win). `None` unless both controllers were flown.
+/// a win). Runs where only one controller failed to complete are not compared; they are
+/// counted in `n_aft_only_failed` and `n_pd_only_failed`. `None` unless both controllers
+/// were flown.
 pub fn paired_frame(runs_parquet: &Path, controllers: &[&str]) -> PolarsResult<Option<DataFrame>> {
     if !(controllers.contains(&"aft") && controllers.contains(&"pd_hinf")) {
         return Ok(None);
@@ -128,6 +138,18 @@ pub fn paired_frame(runs_parquet: &Path, controllers: &[&str]) -> PolarsResult<O
                 .select([
                     lit(metric.as_str()).alias("metric"),
                     both_ok.clone().sum().cast(DataType::UInt64).alias("n_compared"),
+                    col("status_aft")
+                        .neq(lit("ok"))
+                        .and(col("status_pd_hinf").eq(lit("ok")))
+                        .sum()
+                        .cast(DataType::UInt64)
+                        .alias("n_aft_only_failed"),
+                    col("status_pd_hinf")
+                        .neq(lit("ok"))
+                        .and(col("status_aft").eq(lit("ok")))
+                        .sum()
+                        .cast(DataType::UInt64)
+                        .alias("n_pd_only_failed"),
                     d.clone().is_not_null().sum().cast(DataType::UInt64).alias("n_pairs"),
                     d.clone().mean().alias("diff_mean"),
                     d.clone().quantile(lit(0.5), QuantileMethod::Linear).alias("diff_p50"),

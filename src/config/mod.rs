@@ -12,7 +12,7 @@ pub mod raw;
 
 use crate::control::{AftGains, AftInitialEstimates, ControllerKind, ControllerSpec, PdHinfGains};
 use crate::dynamics::{DisturbanceModel, Inertia};
-use crate::gates::{Bound, STAT_NAMES, Threshold};
+use crate::gates::{Bound, OVER_EXISTING_VALUES, STAT_NAMES, Threshold};
 use crate::sampling::{AttitudeSpec, InertiaDispersion, InertiaSpec, Scalar, Vec3Spec};
 use crate::scenario::{Bands, BodySpec, DivergenceBounds, HarmonicSpec, Scenario, ScenarioSpec, SimOptions};
 use crate::sim::{METRIC_NAMES, is_settle_metric};
@@ -219,17 +219,21 @@ impl Checker {
         s
     }
 
-    /// A scalar every draw of which is > 0 (a mass, say).
-    fn positive_scalar(&mut self, field: &str, raw: &RawScalar) -> Scalar {
+    /// A scalar every draw of which is > 0 (a mass, say), or `>= 0` unless `strict` (a
+    /// magnitude).
+    fn bounded_scalar(&mut self, field: &str, raw: &RawScalar, strict: bool) -> Scalar {
         let n = self.errors.len();
         let s = self.scalar(field, raw);
         let log_normal = matches!(s, Scalar::LogNormal { .. }); // > 0 though its infimum is 0
-        if self.errors.len() == n && s.lowest() <= 0.0 && !log_normal {
+        let low = s.lowest();
+        let breaks = if strict { low <= 0.0 && !log_normal } else { low < 0.0 };
+        if self.errors.len() == n && breaks {
+            let op = if strict { ">" } else { ">=" };
             let rule = match s {
-                Scalar::Normal { .. } => {
-                    "must be > 0 in every draw; a normal can draw any value, use truncated_normal with min > 0 or log_normal".to_string()
-                }
-                _ => format!("must be > 0 in every draw; the smallest possible draw is {}", s.lowest()),
+                Scalar::Normal { .. } => format!(
+                    "must be {op} 0 in every draw; a normal can draw any value, use truncated_normal with min {op} 0 or log_normal"
+                ),
+                _ => format!("must be {op} 0 in every draw; the smallest possible draw is {low}"),
             };
             self.fail_value(field, raw, rule);
         }
@@ -249,7 +253,7 @@ impl Checker {
                 Vec3Spec::NormalVector { mean: Vector3::from(*mean), std: Vector3::from(*std) }
             }
             RawVec3::Direction { direction: RawDirection::UniformSphere, magnitude } => {
-                let magnitude = self.scalar(&format!("{field}.magnitude"), magnitude);
+                let magnitude = self.bounded_scalar(&format!("{field}.magnitude"), magnitude, false);
                 Vec3Spec::Direction { magnitude }
             }
         }
@@ -279,10 +283,16 @@ impl Checker {
                 }
                 AttitudeSpec::UniformSo3
             }
-            RawAttitude::Gaussian { about, angle_std_deg } => AttitudeSpec::Gaussian {
-                about: self.quaternion(&format!("{field}.about"), *about),
-                sigma_rad: self.non_negative(&format!("{field}.angle_std_deg"), *angle_std_deg).to_radians(),
-            },
+            RawAttitude::Gaussian { about, angle_std_deg } => {
+                let f = format!("{field}.angle_std_deg");
+                if !(angle_std_deg.is_finite() && (0.0..=180.0).contains(angle_std_deg)) {
+                    self.fail(&f, angle_std_deg, "must be in [0, 180] degrees; for an attitude uniform over all rotations use {uniform_so3: true}");
+                }
+                AttitudeSpec::Gaussian {
+                    about: self.quaternion(&format!("{field}.about"), *about),
+                    sigma_rad: angle_std_deg.to_radians(),
+                }
+            }
             RawAttitude::Within { about, max_angle_deg } => {
                 let f = format!("{field}.max_angle_deg");
                 if !(max_angle_deg.is_finite() && *max_angle_deg > 0.0 && *max_angle_deg <= 180.0) {
@@ -290,7 +300,7 @@ impl Checker {
                 }
                 AttitudeSpec::Within {
                     about: self.quaternion(&format!("{field}.about"), *about),
-                    max_rad: max_angle_deg.clamp(1e-9, 180.0).to_radians(),
+                    max_rad: max_angle_deg.to_radians(),
                 }
             }
         }
@@ -329,7 +339,7 @@ impl Checker {
         attitude: &RawAttitude,
     ) -> Option<BodySpec> {
         let f = |key: &str| format!("{name}.{key}");
-        let mass_kg = self.positive_scalar(&f("mass_kg"), mass);
+        let mass_kg = self.bounded_scalar(&f("mass_kg"), mass, true);
         let inertia_kgm2 = self.inertia(&f("inertia_kgm2"), inertia);
         let position_m = self.vec3(&f("position_m"), vectors[0]);
         let velocity_m_s = self.vec3(&f("velocity_m_s"), vectors[1]);
@@ -384,6 +394,12 @@ impl Checker {
                 &field("stat"),
                 &t.stat,
                 "settled_fraction, settled_lo95 and settled_hi95 apply only to *_settle_s metrics",
+            );
+        } else if OVER_EXISTING_VALUES.contains(&t.stat.as_str()) && is_settle_metric(&t.metric) {
+            self.fail(
+                &field("stat"),
+                &t.stat,
+                "mean, std and min of a settling time ignore the runs that never settled; gate a quantile (p50, p95, ...) or max, which count them as +inf, or settled_fraction",
             );
         }
         let bound = match (t.max, t.min) {
@@ -491,7 +507,11 @@ fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
     let horizon = c.positive("sim.horizon_s", s.horizon_s);
     let step = c.positive("sim.step_s", s.step_s);
     let window = c.positive("sim.final_window_s", s.final_window_s);
-    let trace_step = c.positive("sim.trace_step_s", s.trace_step_s);
+    let default_trace = step * (0.01 / step).round().max(1.0);
+    let trace_step = match s.trace_step_s {
+        Some(t) => c.positive("sim.trace_step_s", t),
+        None => default_trace,
+    };
     if horizon > 0.0 && step > 0.0 && horizon.is_finite() && step.is_finite() {
         let n = horizon / step;
         if n > 1e9 {
@@ -549,7 +569,11 @@ fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
             sim: SimOptions { horizon_s: horizon, step_s: step, final_window_s: window, bands, divergence },
             trace_step_s: trace_step,
             thresholds,
-            resolved: raw.clone(),
+            resolved: {
+                let mut resolved = raw.clone();
+                resolved.sim.trace_step_s = Some(trace_step);
+                resolved
+            },
         }),
         _ => Err(c.errors),
     }

@@ -276,15 +276,12 @@ pub struct RawSim {
     pub step_s: f64,
     /// [s] final window of the steady-state peak and rms
     pub final_window_s: f64,
-    /// [s] spacing of trace.parquet rows (`prox-mc sim`)
-    #[serde(default = "default_trace_step")]
-    pub trace_step_s: f64,
+    /// [s] spacing of trace.parquet rows (`prox-mc sim`); a whole multiple of `step_s`.
+    /// Default: the multiple of `step_s` nearest to 0.01 s (at least one step).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trace_step_s: Option<f64>,
     #[serde(default)]
     pub divergence: RawDivergence,
-}
-
-fn default_trace_step() -> f64 {
-    0.01
 }
 
 /// Sanity bounds past which a run is `diverged`.
