@@ -202,7 +202,9 @@ fn expected_stats(values: &[Option<f64>], status: &[&str], settle: bool) -> [Opt
         for (v, s) in values.iter().zip(status) {
             assert!(*s == "ok" || v.is_none(), "a {s} row has a metric value");
         }
-        (ok.clone(), ok, None)
+        // quantiles and max over every row, +inf for a run that did not complete
+        let all: Vec<f64> = values.iter().map(|v| v.unwrap_or(f64::INFINITY)).collect();
+        (ok, all, None)
     };
     let q = sorted(quantiled);
     let (fr, lo, hi) = match fraction {
@@ -259,6 +261,10 @@ fn assert_paired_matches(runs: &DataFrame, paired: &DataFrame) {
         (0..run.len()).filter(|&i| ctrl[i] == controller).map(|i| (run[i], i)).collect()
     };
     let (aft, pd) = (row_of("aft"), row_of("pd_hinf"));
+    // Runs where the first controller did not complete and the second did.
+    let one_sided = |a: &BTreeMap<u64, usize>, b: &BTreeMap<u64, usize>| {
+        a.iter().filter(|(r, i)| status[**i] != "ok" && b.get(r).is_some_and(|j| status[*j] == "ok")).count()
+    };
     // Runs flown by both with status ok on both sides.
     let both_ok: Vec<(usize, usize)> = aft
         .iter()
@@ -281,6 +287,8 @@ fn assert_paired_matches(runs: &DataFrame, paired: &DataFrame) {
         let d = sorted(diffs.clone());
         let checks = [
             ("n_compared", n_compared[row], Some(both_ok.len() as f64)),
+            ("n_aft_only_failed", col("n_aft_only_failed")[row], Some(one_sided(&aft, &pd) as f64)),
+            ("n_pd_only_failed", col("n_pd_only_failed")[row], Some(one_sided(&pd, &aft) as f64)),
             ("n_pairs", n_pairs[row], Some(diffs.len() as f64)),
             ("diff_mean", diff_mean[row], mean(&diffs)),
             ("diff_p50", diff_p50[row], quantile(&d, 0.5)),

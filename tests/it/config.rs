@@ -195,3 +195,67 @@ fn thresholds_name_real_controllers_metrics_and_stats() {
         .replace(gate, "  - {controller: pd_hinf, metric: q_e_settle_s, stat: p95, max: 30.0}");
     assert!(invalid(&only_aft).join("\n").contains("does not fly"));
 }
+
+#[test]
+fn magnitudes_angles_and_settle_means_are_checked() {
+    let cases = [
+        (
+            "magnitude: {uniform: {min: 0.2, max: 0.4}}",
+            "magnitude: {uniform: {min: -0.2, max: 0.4}}",
+            "target.rate_rad_s.magnitude",
+        ),
+        (
+            "magnitude: {uniform: {min: 0.2, max: 0.4}}",
+            "magnitude: {normal: {mean: 0.3, std: 0.1}}",
+            "min >= 0 or log_normal",
+        ),
+        ("angle_std_deg: 5.0", "angle_std_deg: 200.0", "chaser.attitude_q.angle_std_deg"),
+        ("stat: p95, max: 30.0", "stat: mean, max: 30.0", "ignore the runs that never settled"),
+    ];
+    for (from, to, expect) in cases {
+        let text = smoke_text();
+        assert!(text.contains(from), "fixture lacks {from}");
+        let errors = invalid(&text.replacen(from, to, 1)).join("\n");
+        assert!(errors.contains(expect), "{to}: {errors}");
+    }
+    // a zero magnitude is allowed (no tumble), and a mean gate on a non-settling metric
+    let ok = smoke_text().replace("{uniform: {min: 0.2, max: 0.4}}", "{uniform: {min: 0.0, max: 0.4}}").replace(
+        "stat: p95, max: 30.0",
+        "stat: p95, max: 30.0}\n  - {controller: aft, metric: force_peak_n, stat: mean, max: 1.0e5",
+    );
+    assert_eq!(parse(&ok).thresholds.len(), 3);
+}
+
+/// The trace spacing defaults to the multiple of the step nearest 0.01 s, so a step that
+/// does not divide 0.01 s is accepted, and the resolved file states the default.
+#[test]
+fn the_trace_step_default_follows_the_step() {
+    let c = parse(
+        &smoke_text()
+            .replace("step_s: 0.001 ", "step_s: 0.0015 ")
+            .replace("horizon_s: 40.0", "horizon_s: 39.0")
+            .replace("final_window_s: 10.0", "final_window_s: 9.0"),
+    );
+    assert_eq!(c.sim.step_s, 0.0015);
+    assert!((c.trace_step_s - 0.0105).abs() < 1e-15, "{}", c.trace_step_s);
+    assert_eq!(c.resolved.sim.trace_step_s, Some(c.trace_step_s));
+    assert_eq!(parse(&smoke_text()).trace_step_s, 0.01);
+}
+
+/// A tiny restricted-Haar cone keeps its precision (series form of t - sin t).
+#[test]
+fn a_tiny_attitude_cone_is_not_collapsed() {
+    let text = smoke_text().replace("max_angle_deg: 30.0", "max_angle_deg: 1.0e-6");
+    let c = parse(&text);
+    let about = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(-0.93, 0.2, 0.1, 0.3));
+    let angles: Vec<f64> = (0..200)
+        .map(|run| {
+            let q = nalgebra::UnitQuaternion::from_quaternion(c.spec.draw(c.seed, run).unwrap().target0.q_bi);
+            about.angle_to(&q).to_degrees()
+        })
+        .collect();
+    assert!(angles.iter().all(|a| *a <= 1.0e-6 * (1.0 + 1e-6)), "{angles:?}");
+    // The Haar angle law within a cone of m: P(angle <= m/2) ~ 1/8 for small m.
+    let below = angles.iter().filter(|a| **a <= 0.5e-6).count() as f64 / angles.len() as f64;
+    assert!((0.02..0.30).contains(&below), "{below}");
+}
