@@ -5,6 +5,9 @@
 #
 #   bash benches/campaign.sh            # 1000 and 20000 runs
 #   bash benches/campaign.sh 1000       # one size
+#   BENCH_HORIZON_S=1 bash benches/campaign.sh 1000 20000 100000
+#                                       # memory only: a 1 s horizon (same draws), so
+#                                       # that large campaigns take seconds
 #
 # Prints one markdown row per size: runs, wall s, pairs/s, threads, CPU-to-wall speedup,
 # the peak resident set at the end of the flight (manifest `vm_hwm_after_flight_kib`,
@@ -18,12 +21,20 @@ sizes=("$@")
 [ ${#sizes[@]} -eq 0 ] && sizes=(1000 20000)
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
+campaign=campaigns/robustness.yaml
+if [ -n "${BENCH_HORIZON_S:-}" ]; then
+  campaign="$work/robustness-short.yaml"
+  sed -e "s/^  horizon_s: .*/  horizon_s: $BENCH_HORIZON_S/" \
+      -e "s/^  final_window_s: .*/  final_window_s: $(python3 -c "print($BENCH_HORIZON_S / 4)")/" \
+      campaigns/robustness.yaml > "$campaign"
+  echo "(horizon $BENCH_HORIZON_S s: pairs/s are not comparable with the 40 s rows)"
+fi
 echo "| runs | wall [s] | pairs/s | threads | CPU/wall | peak RSS after flight [MiB] | peak RSS [MiB] |"
 echo "|---|---|---|---|---|---|---|"
 for n in "${sizes[@]}"; do
   out="$work/run-$n"
   # exit code 1 (a gate failed) is a result, not a benchmark failure
-  /usr/bin/time -f "%M" -o "$work/rss-$n" "$bin" run campaigns/robustness.yaml --runs "$n" --out "$out" --quiet >/dev/null || [ $? -eq 1 ]
+  /usr/bin/time -f "%M" -o "$work/rss-$n" "$bin" run "$campaign" --runs "$n" --out "$out" --quiet >/dev/null || [ $? -eq 1 ]
   python3 - "$out/manifest.json" "$work/rss-$n" <<'PY'
 import json, sys
 m = json.load(open(sys.argv[1]))

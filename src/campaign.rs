@@ -20,11 +20,12 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-/// Runs per chunk, and so per row group of runs.parquet (8192 rows with two
-/// controllers). A chunk in flight holds about 1.5 kB per run. The Parquet writer keeps
-/// a few kB of metadata per row group and column until the footer is written, so large
-/// row groups keep that overhead small (about 5 MB at 100,000 runs).
-pub const CHUNK_RUNS: u64 = 4096;
+/// Runs per chunk, and so per row group of runs.parquet (2048 rows with two
+/// controllers). Measured (README, "Speed and memory"): a chunk in flight costs about
+/// 5 kB per run with its DataFrame and encoding buffers, and the Parquet writer keeps
+/// about 0.2 MB of footer metadata per row group until the file is finished. 1024 runs
+/// balances the two: about 5 MB in flight, and 4 MB of metadata at 20,000 runs.
+pub const CHUNK_RUNS: u64 = 1024;
 
 /// The command-line choices of `prox-mc run`.
 #[derive(Debug, Clone, Default)]
