@@ -204,6 +204,7 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
         files.extend(["thresholds.json", "junit.xml"]);
     }
 
+    files.push("manifest.json");
     let threads = rayon::current_num_threads();
     let finished = chrono::Utc::now();
     let manifest = serde_json::json!({
@@ -224,11 +225,10 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
         "vm_hwm_before_manifest_kib": vm_hwm_kib(),
         "status_counts": flown.counts.iter().map(|(n, c)| (n.to_string(), serde_json::json!(c))).collect::<serde_json::Map<_, _>>(),
         "gates_passed": verdicts.iter().all(|v| v.passed),
-        "files": files.iter().chain(["manifest.json"].iter()).collect::<Vec<_>>(),
+        "files": files,
     });
     let json = serde_json::to_string_pretty(&manifest).expect("JSON values serialise");
     dir.write_text("manifest.json", &json)?;
-    files.push("manifest.json");
     dir.remove_stale(&files)?;
 
     Ok(RunOutcome { campaign, out_dir: dir.path().to_path_buf(), flown, summary: table, verdicts, wall_s })

@@ -319,14 +319,6 @@ pub enum Vec3Spec {
 }
 
 impl Vec3Spec {
-    pub fn fixed(v: Vector3<f64>) -> Self {
-        Self::Elements([Scalar::Fixed(v.x), Scalar::Fixed(v.y), Scalar::Fixed(v.z)])
-    }
-
-    pub fn is_fixed(&self) -> bool {
-        matches!(self, Self::Elements(e) if e.iter().all(Scalar::is_fixed))
-    }
-
     /// The nominal vector; `None` for a uniformly random direction, which has none.
     pub fn center(&self) -> Option<Vector3<f64>> {
         match self {
@@ -381,10 +373,6 @@ impl AttitudeSpec {
         }
     }
 
-    pub fn is_fixed(&self) -> bool {
-        matches!(self, Self::Fixed(_))
-    }
-
     pub fn draw(&self, seed: u64, run: u64, path: &str) -> Quaternion<f64> {
         let q = match self {
             Self::Fixed(q) => return *q,
@@ -413,10 +401,6 @@ impl InertiaSpec {
             Self::Fixed(j) => *j,
             Self::Dispersed { dispersion, .. } => dispersion.nominal,
         }
-    }
-
-    pub fn is_fixed(&self) -> bool {
-        matches!(self, Self::Fixed(_))
     }
 
     /// Draw the inertia of a body whose mass was drawn as `mass_ratio` times its nominal.
