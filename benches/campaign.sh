@@ -10,8 +10,10 @@
 #                                       # that large campaigns take seconds
 #
 # Prints one markdown row per size: runs, wall s, pairs/s, threads, CPU-to-wall speedup,
-# the peak resident set at the end of the flight (manifest `vm_hwm_after_flight_kib`,
-# before the statistics phase) and over the whole process (GNU time), in MiB. Needs GNU time (/usr/bin/time, Debian package `time`) and python3.
+# the time spent on sensitivity.parquet, the figures and report.html (manifest
+# `figures_wall_s`) and its share of the whole command, the peak resident set at the end
+# of the flight (manifest `vm_hwm_after_flight_kib`, before the statistics phase) and
+# over the whole process (GNU time), in MiB. Needs GNU time (/usr/bin/time, Debian package `time`) and python3.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/prox-mc-target}"
@@ -29,8 +31,8 @@ if [ -n "${BENCH_HORIZON_S:-}" ]; then
       campaigns/robustness.yaml > "$campaign"
   echo "(horizon $BENCH_HORIZON_S s: pairs/s are not comparable with the 40 s rows)"
 fi
-echo "| runs | wall [s] | pairs/s | threads | CPU/wall | peak RSS after flight [MiB] | peak RSS [MiB] |"
-echo "|---|---|---|---|---|---|---|"
+echo "| runs | wall [s] | pairs/s | threads | CPU/wall | figures + report [s] | share of total | peak RSS after flight [MiB] | peak RSS [MiB] |"
+echo "|---|---|---|---|---|---|---|---|---|"
 for n in "${sizes[@]}"; do
   out="$work/run-$n"
   # exit code 1 (a gate failed) is a result, not a benchmark failure
@@ -41,6 +43,8 @@ m = json.load(open(sys.argv[1]))
 rss_kib = int(open(sys.argv[2]).read().split()[-1])
 flight = m.get("vm_hwm_after_flight_kib")
 flight = f"{flight / 1024:.1f}" if flight else "n/a"
-print(f"| {m['runs']} | {m['wall_s']:.1f} | {m['runs_per_s']:.1f} | {m['threads']} | {m['cpu_to_wall_speedup']:.2f} | {flight} | {rss_kib / 1024:.1f} |")
+fig = m["figures_wall_s"]
+share = 100 * fig / m["total_wall_s"]
+print(f"| {m['runs']} | {m['wall_s']:.1f} | {m['runs_per_s']:.1f} | {m['threads']} | {m['cpu_to_wall_speedup']:.2f} | {fig:.2f} | {share:.1f}% | {flight} | {rss_kib / 1024:.1f} |")
 PY
 done

@@ -10,9 +10,11 @@
 
 use crate::Error;
 use crate::config::{self, Campaign, ConfigError};
+use crate::control::ControllerKind;
 use crate::control::ControllerSpec;
 use crate::gates::{self, Verdict};
 use crate::scenario::{SampleError, Scenario};
+use crate::sensitivity::{CampaignData, Sensitivity};
 use crate::sim::{RunRecord, RunStatus, fly};
 use crate::sink::{OutputDir, RunRow, RunsWriter};
 use crate::summary::{Spool, SummaryTable};
@@ -44,6 +46,17 @@ pub struct RunOptions {
     pub shard: Option<Shard>,
     /// also write the Hive-partitioned copy `runs/controller=*/part-*.parquet`
     pub hive: bool,
+    /// draw no figures (report.html and sensitivity.parquet are still written)
+    pub no_plots: bool,
+}
+
+/// The optional outputs of [`finish_outputs`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Optional {
+    /// the Hive-partitioned copy of runs.parquet
+    pub hive: bool,
+    /// skip the figures
+    pub no_plots: bool,
 }
 
 /// Slice `k` (0-based) of `n` of a campaign's chunks: chunks `[k C / n, (k + 1) C / n)`
@@ -480,7 +493,15 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
         "runs_per_s": flown_runs as f64 / wall_s,
         "cpu_to_wall_speedup": busy_s / wall_s,
     });
-    let (summary, verdicts, counts) = finish_outputs(&campaign, &dir, writer, runs.clone(), extra, opts.hive, t0)?;
+    let (summary, verdicts, counts) = finish_outputs(
+        &campaign,
+        &dir,
+        writer,
+        runs.clone(),
+        extra,
+        Optional { hive: opts.hive, no_plots: opts.no_plots },
+        t0,
+    )?;
     let flown = Flown { counts, busy_s, flown_runs };
     Ok(RunOutcome { campaign, out_dir: dir.path().to_path_buf(), flown, summary, verdicts, wall_s })
 }
@@ -498,7 +519,7 @@ pub fn finish_outputs(
     writer: RunsWriter,
     runs: std::ops::Range<u64>,
     extra: serde_json::Value,
-    hive: bool,
+    optional: Optional,
     t0: Instant,
 ) -> Result<Finished, Error> {
     // Clear every prox-mc output an earlier command left (under --force), so that a
@@ -514,16 +535,16 @@ pub fn finish_outputs(
         spool.write_part(&part, |c, status| counts[c].1.add_name(status))?;
     }
     let stats = spool.statistics(&names)?;
-    dir.write_frame("summary.parquet", Ok(stats.summary))?;
+    dir.write_frame("summary.parquet", Ok(stats.summary.clone()))?;
     let mut files = vec!["runs.parquet", "summary.parquet"];
-    if hive {
+    if optional.hive {
         for (k, part) in writer.part_paths().iter().enumerate() {
             crate::sink::write_hive_part(dir, part, k)?;
         }
         files.push(crate::sink::HIVE_DIR);
     }
-    if let Some(paired) = stats.paired {
-        dir.write_frame("paired.parquet", Ok(paired))?;
+    if let Some(paired) = &stats.paired {
+        dir.write_frame("paired.parquet", Ok(paired.clone()))?;
         files.push("paired.parquet");
     }
     let verdicts = gates::evaluate(&campaign.thresholds, &stats.table);
@@ -534,6 +555,44 @@ pub fn finish_outputs(
         dir.write_text("junit.xml", &xml)?;
         files.extend(["thresholds.json", "junit.xml"]);
     }
+    let t_figures = Instant::now();
+    let (drawn, sensitivity) = figures(campaign, dir, optional.no_plots)?;
+    files.push("sensitivity.parquet");
+    let figure_files: Vec<String> = drawn.iter().flat_map(|d| d.files()).collect();
+    files.extend(figure_files.iter().map(String::as_str));
+    let file = extra["campaign_file"].as_str().map(String::from).unwrap_or_else(|| {
+        let shards: Vec<&str> =
+            extra["merged_from"].as_array().into_iter().flatten().filter_map(|v| v.as_str()).collect();
+        format!("merged from {}", shards.join(", "))
+    });
+    let ran = crate::report::pages::Ran {
+        command: if extra["merged_from"].is_array() { "prox-mc merge" } else { "prox-mc run" },
+        file,
+        seed: Some(campaign.seed),
+        wall_s: t0.elapsed().as_secs_f64(),
+        extra: vec![
+            ("description", campaign.description.clone().unwrap_or_default()),
+            (
+                "runs",
+                format!("{} to {} of {}, each flown by {}", runs.start, runs.end, campaign.runs, names.join(" and ")),
+            ),
+            ("campaign hash", campaign_hash(campaign)),
+            ("threads", rayon::current_num_threads().to_string()),
+            ("flight wall time", extra["wall_s"].as_f64().map_or("-".into(), |w| format!("{w:.2} s"))),
+        ],
+        no_figures: optional.no_plots.then_some("Figures were not drawn (--no-plots)."),
+    };
+    let report = crate::report::pages::CampaignReport {
+        name: &campaign.name,
+        summary_md: &crate::report::run_table(campaign, &stats.table),
+        verdicts: &verdicts,
+        summary: &stats.summary,
+        paired: stats.paired.as_ref(),
+        sensitivity: &sensitivity,
+    };
+    crate::report::pages::campaign(dir, &ran, &report, &drawn)?;
+    files.push(crate::report::html::REPORT);
+    let figures_wall_s = t_figures.elapsed().as_secs_f64();
     files.push("manifest.json");
     let mut manifest = serde_json::json!({
         "state": "complete",
@@ -551,6 +610,7 @@ pub fn finish_outputs(
         "threads": rayon::current_num_threads(),
         "vm_hwm_after_flight_kib": hwm_flight_kib,
         "vm_hwm_before_manifest_kib": vm_hwm_kib(),
+        "figures_wall_s": figures_wall_s,
         "status_counts": counts.iter().map(|(n, c)| (n.to_string(), serde_json::json!(c))).collect::<serde_json::Map<_, _>>(),
         "gates_passed": verdicts.iter().all(|v| v.passed),
         "files": files,
@@ -565,11 +625,38 @@ pub fn finish_outputs(
     Ok((stats.table, verdicts, counts))
 }
 
+/// sensitivity.parquet and (unless `no_plots`) the campaign figures, from the assembled
+/// runs.parquet in `dir`.
+fn figures(
+    campaign: &Campaign,
+    dir: &OutputDir,
+    no_plots: bool,
+) -> Result<(Vec<crate::plots::Drawn>, Sensitivity), Error> {
+    let runs_parquet = dir.path().join("runs.parquet");
+    let kinds: Vec<ControllerKind> = campaign.controllers.iter().map(|c| c.kind()).collect();
+    let data = CampaignData::read(&runs_parquet, &kinds)?;
+    let sensitivity = Sensitivity::compute(&runs_parquet, &data)?;
+    dir.write_frame("sensitivity.parquet", sensitivity.frame())?;
+    if no_plots {
+        return Ok((Vec::new(), sensitivity));
+    }
+    let b = &campaign.sim.bands;
+    let f = crate::plots::CampaignFigures {
+        data: &data,
+        sensitivity: &sensitivity,
+        runs_parquet: &runs_parquet,
+        bands: [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s],
+        horizon_s: campaign.sim.horizon_s,
+    };
+    let drawn = crate::plots::campaign_figures(dir, &f)?;
+    Ok((drawn, sensitivity))
+}
+
 /// `prox-mc merge`: check that the shard outputs `dirs` come from the same campaign (hash),
 /// are complete, and cover every run exactly once; then write to `out` the runs.parquet
 /// (the same parts, so the same bytes), summary.parquet, paired.parquet, gates and
 /// manifest of a single-machine run.
-pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, hive: bool) -> Result<RunOutcome, Error> {
+pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, optional: Optional) -> Result<RunOutcome, Error> {
     let t0 = Instant::now();
     let bad = |dir: &Path, rule: String| -> Error {
         ConfigError::Override { flag: "merge", value: dir.display().to_string(), rule }.into()
@@ -666,7 +753,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, hive: bool) -> Result<Ru
         "shard": null,
         "wall_s": t0.elapsed().as_secs_f64(),
     });
-    let (summary, verdicts, counts) = finish_outputs(&campaign, &dir, writer, 0..campaign.runs, extra, hive, t0)?;
+    let (summary, verdicts, counts) = finish_outputs(&campaign, &dir, writer, 0..campaign.runs, extra, optional, t0)?;
     let wall_s = t0.elapsed().as_secs_f64();
     let flown = Flown { counts, busy_s: 0.0, flown_runs: 0 };
     Ok(RunOutcome { campaign, out_dir: dir.path().to_path_buf(), flown, summary, verdicts, wall_s })

@@ -95,7 +95,8 @@ pub fn evaluate(thresholds: &[Threshold], summary: &SummaryTable) -> Vec<Verdict
         .collect()
 }
 
-fn show(v: &Verdict) -> String {
+/// A verdict's value as printed, with its note.
+pub fn show(v: &Verdict) -> String {
     let value = match v.value {
         Some(x) if x.is_infinite() => "inf (not reached)".into(),
         Some(x) => format!("{x:.6}"),

@@ -4,8 +4,8 @@
 //!
 //! Layers, imports pointing downward only: physics and control (`dynamics`, `control`,
 //! `integrate`, `metrics`), scenario and sim (`scenario`, `sim`), orchestration
-//! (`nominal`, `campaign`, `tune`, `summary`), edges (`config`, `sink`, `gates`, `report`; the
-//! CLI lives in `main.rs`).
+//! (`nominal`, `campaign`, `tune`, `summary`, `sensitivity`), edges (`config`, `sink`, `gates`,
+//! `report`, `plots`; the CLI lives in `main.rs`).
 
 /// `prox-mc run` and `check`: the parallel work list, progress, and the campaign outputs.
 pub mod campaign;
@@ -27,12 +27,15 @@ pub mod nominal;
 pub mod plots;
 /// `prox-mc replay`: one run of a campaign re-flown from its keyed streams, with a trace.
 pub mod replay;
-/// Printed tables and the paper's published values.
+/// Printed tables, the paper's published values, and report.html.
 pub mod report;
 /// Keyed random streams and the campaign distributions.
 pub mod sampling;
 /// The concrete inputs of one run and the simulation options.
 pub mod scenario;
+/// sensitivity.parquet: Spearman rank correlations of the sampled parameters with the key
+/// metrics, and the per-run data the campaign figures draw.
+pub mod sensitivity;
 /// The closed loop: fly one scenario with one controller into a `RunRecord`.
 pub mod sim;
 /// Parquet and JSON output and the output directory.

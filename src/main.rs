@@ -33,7 +33,7 @@ enum Command {
         /// overwrite the files prox-mc writes in a non-empty output directory
         #[arg(long)]
         force: bool,
-        /// skip the figures
+        /// draw no figures; report.html is still written
         #[arg(long)]
         no_plots: bool,
     },
@@ -71,6 +71,9 @@ enum Command {
         /// also write runs as a Hive-partitioned dataset, runs/controller=*/part-*.parquet
         #[arg(long)]
         hive: bool,
+        /// draw no figures; report.html is still written
+        #[arg(long)]
+        no_plots: bool,
     },
     /// Validate a campaign without running it; print it fully resolved (defaults filled
     /// in) and an estimate of its run time on this machine.
@@ -135,12 +138,15 @@ struct RunArgs {
     /// overwrite the files prox-mc writes in a non-empty output directory
     #[arg(long)]
     force: bool,
+    /// draw no figures (the fastest CI runs); report.html is still written
+    #[arg(long)]
+    no_plots: bool,
 }
 
 impl RunArgs {
     fn split(self) -> (PathBuf, prox_mc::campaign::RunOptions) {
-        let Self { file, runs, seed, out, quiet, force } = self;
-        (file, prox_mc::campaign::RunOptions { runs, seed, out, quiet, force, ..Default::default() })
+        let Self { file, runs, seed, out, quiet, force, no_plots } = self;
+        (file, prox_mc::campaign::RunOptions { runs, seed, out, quiet, force, no_plots, ..Default::default() })
     }
 }
 
@@ -161,7 +167,7 @@ fn main() -> ExitCode {
                 Ok(outcome) => {
                     println!("{}: {}", outcome.campaign.name, outcome.campaign.description.as_deref().unwrap_or(""));
                     println!("\n{}", outcome.table);
-                    println!("wrote {}/runs.parquet and trace.parquet", outcome.out_dir.display());
+                    println!("wrote {}/", outcome.out_dir.display());
                     ExitCode::from(prox_mc::exit::OK)
                 }
                 Err(e) => fail(e),
@@ -212,13 +218,15 @@ fn main() -> ExitCode {
                 Err(e) => fail(e),
             }
         }
-        Command::Merge { dirs, out, force, hive } => match prox_mc::campaign::merge(&dirs, &out, force, hive) {
-            Ok(o) => {
-                print!("{}", prox_mc::report::run_outcome(&o));
-                ExitCode::from(if o.passed() { prox_mc::exit::OK } else { prox_mc::exit::GATE_FAILED })
+        Command::Merge { dirs, out, force, hive, no_plots } => {
+            match prox_mc::campaign::merge(&dirs, &out, force, prox_mc::campaign::Optional { hive, no_plots }) {
+                Ok(o) => {
+                    print!("{}", prox_mc::report::run_outcome(&o));
+                    ExitCode::from(if o.passed() { prox_mc::exit::OK } else { prox_mc::exit::GATE_FAILED })
+                }
+                Err(e) => fail(e),
             }
-            Err(e) => fail(e),
-        },
+        }
         Command::Schema => {
             println!("{}", prox_mc::config::json_schema());
             ExitCode::from(prox_mc::exit::OK)

@@ -32,8 +32,26 @@ pub enum OutputError {
 }
 
 /// Every file name prox-mc writes into an output directory.
-pub const OUTPUT_FILES: [&str; 22] = [
+pub const OUTPUT_FILES: [&str; 40] = [
     "runs.parquet",
+    "report.html",
+    "sensitivity.parquet",
+    "fig_settle_ecdf.png",
+    "fig_settle_ecdf.svg",
+    "fig_steady_peak.png",
+    "fig_steady_peak.svg",
+    "fig_paired_settle.png",
+    "fig_paired_settle.svg",
+    "fig_paired_peak.png",
+    "fig_paired_peak.svg",
+    "fig_sensitivity.png",
+    "fig_sensitivity.svg",
+    "fig_sensitivity_top.png",
+    "fig_sensitivity_top.svg",
+    "fig_tune_objective.png",
+    "fig_tune_objective.svg",
+    "fig_tune_pareto.png",
+    "fig_tune_pareto.svg",
     "fig_effort.png",
     "fig_effort.svg",
     "fig_estimates.png",

@@ -418,8 +418,29 @@ pub fn run(file: &Path, opts: &TuneOptions) -> Result<TuneOutcome, Error> {
         dir.write_text("best.yaml", &best_yaml(&outcome, best))?;
         files.push("best.yaml");
     }
-    files.push("manifest.json");
+    let drawn = if opts.no_plots { Vec::new() } else { crate::plots::tune_figures(&dir, &outcome)? };
+    let figure_files: Vec<String> = drawn.iter().flat_map(|d| d.files()).collect();
+    files.extend(figure_files.iter().map(String::as_str));
     let t = &outcome.tune;
+    let ran = crate::report::pages::Ran {
+        command: "prox-mc tune",
+        file: file.display().to_string(),
+        seed: Some(t.base.seed),
+        wall_s: t0.elapsed().as_secs_f64(),
+        extra: vec![
+            ("description", t.description.clone().unwrap_or_default()),
+            ("base campaign", t.base_path.display().to_string()),
+            ("controller", t.controller.label().to_string()),
+            ("scenarios per candidate", t.base.runs.to_string()),
+            ("simulations", outcome.simulations.to_string()),
+            ("threads", rayon::current_num_threads().to_string()),
+            ("flight wall time", format!("{:.2} s", outcome.wall_s)),
+        ],
+        no_figures: opts.no_plots.then_some("Figures were not drawn (--no-plots)."),
+    };
+    crate::report::pages::tune(&dir, &ran, &t.name, &crate::report::tune_outcome(&outcome), &drawn)?;
+    files.push(crate::report::html::REPORT);
+    files.push("manifest.json");
     let manifest = serde_json::json!({
         "prox_mc_version": env!("CARGO_PKG_VERSION"),
         "tune_file": file.display().to_string(),

@@ -636,12 +636,21 @@ fn force_removes_stale_outputs_and_keeps_user_files() {
 
     let text = short_smoke(&smoke_text());
     let no_gates = edit(&text[..text.find("thresholds:").unwrap()], "  pd_hinf: {}", "");
-    run_campaign(&write_campaign(tmp.path(), "nogates.yaml", &no_gates), &out, &["--runs", "2", "--force"], 0);
+    assert!(out.join("fig_paired_settle.png").exists() && out.join("report.html").exists());
+    let args = ["--runs", "2", "--force", "--no-plots"];
+    run_campaign(&write_campaign(tmp.path(), "nogates.yaml", &no_gates), &out, &args, 0);
     let names: Vec<String> = snapshot(&out).into_keys().collect();
-    assert_eq!(names, ["manifest.json", "notes.txt", "runs.parquet", "summary.parquet"]);
+    assert_eq!(
+        names,
+        ["manifest.json", "notes.txt", "report.html", "runs.parquet", "sensitivity.parquet", "summary.parquet"],
+        "the earlier figures, junit.xml and paired.parquet are gone"
+    );
     assert_eq!(read(&out.join("notes.txt")), "mine");
     let files = read_json(&out.join("manifest.json"))["files"].clone();
-    assert_eq!(files, serde_json::json!(["runs.parquet", "summary.parquet", "manifest.json"]));
+    assert_eq!(
+        files,
+        serde_json::json!(["runs.parquet", "summary.parquet", "sensitivity.parquet", "report.html", "manifest.json"])
+    );
 }
 
 /// Failure isolation: a run that panics (fault injected with `PROX_MC_FAULT_PANIC_RUN`)

@@ -80,12 +80,17 @@ fn sim_writes_the_contract_columns_and_refuses_to_overwrite() {
     assert!(forced.status.success());
     let leftovers: Vec<String> =
         std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-    assert_eq!(leftovers.len(), 14, "two parquet files and twelve figure files, no temporaries: {leftovers:?}");
+    assert_eq!(
+        leftovers.len(),
+        15,
+        "two parquet files, twelve figure files and report.html, no temporaries: {leftovers:?}"
+    );
     assert!(leftovers.iter().all(|n| !n.starts_with('.')), "{leftovers:?}");
 }
 
 /// The sim figures: for each error a PNG that decodes at the stated size and is not blank
-/// (pixel variance above a floor), and an SVG with the axis labels; `--no-plots` draws none.
+/// (pixel variance above a floor), and an SVG with the axis labels; report.html with the
+/// figures inline; `--no-plots` draws none.
 #[test]
 fn sim_draws_nonblank_figures_unless_no_plots() {
     let tmp = tempfile::tempdir().unwrap();
@@ -102,10 +107,20 @@ fn sim_draws_nonblank_figures_unless_no_plots() {
         let svg = read(&out.join(format!("{name}.svg")));
         assert!(svg.starts_with("<svg") && svg.contains("t [s]") && svg.contains("AFT"), "{name}.svg");
     }
+    // report.html: the Table 2 comparison and every figure inline, nothing external
+    let html = super::figures::assert_report(
+        &out,
+        &prox_mc::plots::SIM_FIGURES,
+        &["prox-mc sim", "Comparison with the paper", "Table 2, Case 1", "paper_case1.yaml"],
+    );
+    assert!(html.contains("<th>AFT settle [s]</th>"), "the comparison is an HTML table");
     let bare = tmp.path().join("bare");
     let o = prox_mc(&["sim", "campaigns/paper_case1.yaml", "--out", bare.to_str().unwrap(), "--no-plots"]);
     assert!(o.status.success());
-    assert_eq!(std::fs::read_dir(&bare).unwrap().count(), 2);
+    let mut names: Vec<String> =
+        std::fs::read_dir(&bare).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    names.sort();
+    assert_eq!(names, ["report.html", "runs.parquet", "trace.parquet"]);
 }
 
 /// Apply `edit` to paper case 1, run `sim` on it, and expect exit code 2, a message

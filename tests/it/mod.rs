@@ -4,6 +4,7 @@ mod closed_loop;
 mod common;
 mod config;
 mod durable;
+mod figures;
 mod hardened;
 mod physics;
 mod tune;

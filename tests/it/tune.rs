@@ -180,7 +180,17 @@ fn best_yaml_pastes_into_a_campaign() {
     names.sort();
     assert_eq!(
         names,
-        ["best.yaml", "manifest.json", "tune.parquet", "tune_runs.parquet"],
+        [
+            "best.yaml",
+            "fig_tune_objective.png",
+            "fig_tune_objective.svg",
+            "fig_tune_pareto.png",
+            "fig_tune_pareto.svg",
+            "manifest.json",
+            "report.html",
+            "tune.parquet",
+            "tune_runs.parquet"
+        ],
         "no parts or temporary files left"
     );
     let best = read(&out.join("best.yaml"));

@@ -1,4 +1,9 @@
-//! Human-readable results: the Table 2/3-shaped comparison printed by `prox-mc sim`.
+//! Human-readable results: the Table 2/3-shaped comparison printed by `prox-mc sim`, the
+//! printed campaign and tune tables, and (`html`, `pages`) each result directory's
+//! report.html.
+
+pub mod html;
+pub mod pages;
 
 use crate::config::Campaign;
 use crate::control::ControllerKind;

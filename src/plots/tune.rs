@@ -1,0 +1,468 @@
+//! The `prox-mc tune` figures: the objective over the searched gains (a heatmap for two
+//! gains on a grid, parallel coordinates otherwise) and the Pareto front with the paper's
+//! gains marked.
+//!
+//! Both are drawn from the first rung, where every flown candidate has flown the same
+//! scenarios (with successive halving, later rungs hold only the survivors).
+
+use super::{DrawResult, Drawn, Figure, colour, write_figure};
+use crate::control::{AftGains, ControllerKind, PdHinfGains};
+use crate::sink::{OutputDir, OutputError};
+use crate::tune::{Entry, TuneOutcome};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// The figure stems of `prox-mc tune` (each as .png and .svg).
+pub const TUNE_FIGURES: [&str; 2] = ["fig_tune_objective", "fig_tune_pareto"];
+
+/// Viridis (perceptually uniform, colour-blind safe), by linear interpolation of nine
+/// of its stops; `t` in [0, 1], 0 dark purple (the lowest objective) to 1 yellow.
+pub fn viridis(t: f64) -> RGBColor {
+    const STOPS: [(u8, u8, u8); 9] = [
+        (68, 1, 84),
+        (71, 44, 122),
+        (59, 81, 139),
+        (44, 113, 142),
+        (33, 144, 141),
+        (39, 173, 129),
+        (92, 200, 99),
+        (170, 220, 50),
+        (253, 231, 37),
+    ];
+    let x = t.clamp(0.0, 1.0) * (STOPS.len() - 1) as f64;
+    let i = (x.floor() as usize).min(STOPS.len() - 2);
+    let u = x - i as f64;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    let m = |p: u8, q: u8| (f64::from(p) + (f64::from(q) - f64::from(p)) * u).round() as u8;
+    RGBColor(m(a.0, b.0), m(a.1, b.1), m(a.2, b.2))
+}
+
+/// The paper's values of the searched gains (the controllers' defaults).
+fn paper_values(o: &TuneOutcome) -> Vec<f64> {
+    let named: Vec<(&str, f64)> = match o.tune.controller {
+        ControllerKind::Aft => AftGains::default().named().to_vec(),
+        ControllerKind::PdHinf => PdHinfGains::default().named().to_vec(),
+    };
+    o.tune.space.iter().map(|(n, _)| named.iter().find(|(m, _)| m == n).map_or(f64::NAN, |g| g.1)).collect()
+}
+
+fn same(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * x.abs().max(y.abs()))
+}
+
+/// The first rung's entries, and which of them are the best candidate and the paper's gains.
+struct Rung<'a> {
+    entries: Vec<&'a Entry>,
+    best: Option<u32>,
+    paper: Option<u32>,
+    scenarios: u64,
+}
+
+impl<'a> Rung<'a> {
+    fn of(o: &'a TuneOutcome) -> Self {
+        let entries: Vec<&Entry> = o.entries.iter().filter(|e| e.rung == 0).collect();
+        let paper = paper_values(o);
+        let paper = entries.iter().map(|e| e.candidate).find(|&c| same(&o.candidates[c as usize].values, &paper));
+        Self { entries, best: o.best().map(|b| b.candidate), paper, scenarios: o.rungs.first().map_or(0, |r| r.0) }
+    }
+
+    /// The finite objectives' range.
+    fn objective_range(&self) -> (f64, f64) {
+        let f = self.entries.iter().map(|e| e.score.objective).filter(|v| v.is_finite());
+        let (lo, hi) = f.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+        if lo.is_finite() { (lo, if hi > lo { hi } else { lo + 1.0 }) } else { (0.0, 1.0) }
+    }
+}
+
+fn fmt(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if (1e-2..1e4).contains(&v.abs()) {
+        format!("{v:.4}").trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
+/// The colour bar of the objective, at the right edge of `area`.
+fn colour_bar<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, lo: f64, hi: f64) -> DrawResult<(), DB> {
+    let (w, h) = area.dim_in_pixel();
+    let (x0, y0, y1) = (w as i32 - 110, 80, h as i32 - 90);
+    for p in y0..y1 {
+        let t = 1.0 - f64::from(p - y0) / f64::from(y1 - y0);
+        area.draw(&Rectangle::new([(x0, p), (x0 + 24, p + 1)], viridis(t).filled()))?;
+    }
+    let font = ("sans-serif", 16).into_font();
+    area.draw(&Text::new(fmt(hi), (x0 + 28, y0 - 8), font.clone()))?;
+    area.draw(&Text::new(fmt(lo), (x0 + 28, y1 - 8), font.clone()))?;
+    area.draw(&Text::new("objective", (x0 - 10, y0 - 40), font.clone()))?;
+    area.draw(&Text::new("grey: +inf", (x0 - 10, y1 + 14), font.clone()))?;
+    area.draw(&Text::new("or infeasible", (x0 - 10, y1 + 34), font))
+}
+
+/// The objective of every candidate over two grid gains, as coloured cells.
+struct Heatmap<'a> {
+    o: &'a TuneOutcome,
+    rung: Rung<'a>,
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+}
+
+impl Figure for Heatmap<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<(), DB> {
+        let (o, r) = (self.o, &self.rung);
+        root.fill(&WHITE)?;
+        let (lo, hi) = r.objective_range();
+        let (gx, gy) = (&o.tune.space[0].0, &o.tune.space[1].0);
+        let (plot, bar) = root.split_horizontally(root.dim_in_pixel().0 - 180);
+        let title = format!(
+            "{} objective over {gx} and {gy} ({} scenarios per candidate; lower is better)",
+            o.tune.controller.label(),
+            r.scenarios
+        );
+        let (nx, ny) = (self.xs.len(), self.ys.len());
+        let mut chart = ChartBuilder::on(&plot)
+            .caption(title, ("sans-serif", 24))
+            .margin(20)
+            .x_label_area_size(60)
+            .y_label_area_size(100)
+            .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)?;
+        let (xs, ys) = (self.xs.clone(), self.ys.clone());
+        let xl = move |v: &f64| xs.get(*v as usize).map(|x| fmt(*x)).unwrap_or_default();
+        let yl = move |v: &f64| ys.get(*v as usize).map(|y| fmt(*y)).unwrap_or_default();
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_labels(nx + 1)
+            .y_labels(ny + 1)
+            .x_label_formatter(&xl)
+            .y_label_formatter(&yl)
+            .x_desc(gx.as_str())
+            .y_desc(gy.as_str())
+            .label_style(("sans-serif", 18))
+            .axis_desc_style(("sans-serif", 22))
+            .draw()?;
+        for e in &r.entries {
+            let v = &o.candidates[e.candidate as usize].values;
+            let i = self.xs.iter().position(|x| *x == v[0]).unwrap_or(0) as f64;
+            let j = self.ys.iter().position(|y| *y == v[1]).unwrap_or(0) as f64;
+            let ok = e.score.objective.is_finite() && e.score.feasible();
+            let fill = if ok { viridis((e.score.objective - lo) / (hi - lo)) } else { RGBColor(200, 200, 200) };
+            chart.draw_series([Rectangle::new([(i, j), (i + 1.0, j + 1.0)], fill.filled())])?;
+            let text = if ok { fmt(e.score.objective) } else { "infeasible".into() };
+            let ink = if ok && (e.score.objective - lo) / (hi - lo) > 0.6 { BLACK } else { WHITE };
+            let ink = if ok { ink } else { BLACK };
+            chart.draw_series([Text::new(text, (i + 0.3, j + 0.55), ("sans-serif", 20).into_font().color(&ink))])?;
+            let mark = |label: &str, dy: f64| {
+                Text::new(label.to_string(), (i + 0.3, j + dy), ("sans-serif", 18).into_font().color(&ink))
+            };
+            if r.paper == Some(e.candidate) {
+                chart.draw_series([Rectangle::new(
+                    [(i + 0.03, j + 0.03), (i + 0.97, j + 0.97)],
+                    BLACK.stroke_width(3),
+                )])?;
+                chart.draw_series([mark("paper gains", 0.35)])?;
+            }
+            if r.best == Some(e.candidate) {
+                chart.draw_series([Rectangle::new([(i, j), (i + 1.0, j + 1.0)], WHITE.stroke_width(5))])?;
+                chart.draw_series([mark("best", 0.8)])?;
+            }
+        }
+        colour_bar(&bar, lo, hi)
+    }
+}
+
+/// Parallel coordinates: one polyline per candidate across every searched gain and the
+/// objective, coloured by the objective.
+struct Parallel<'a> {
+    o: &'a TuneOutcome,
+    rung: Rung<'a>,
+}
+
+impl Figure for Parallel<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<(), DB> {
+        let (o, r) = (self.o, &self.rung);
+        root.fill(&WHITE)?;
+        let (lo, hi) = r.objective_range();
+        let d = o.tune.space.len();
+        let (plot, bar) = root.split_horizontally(root.dim_in_pixel().0 - 180);
+        let title = format!(
+            "{} objective over {d} gains, parallel coordinates ({} scenarios per candidate; lower is better)",
+            o.tune.controller.label(),
+            r.scenarios
+        );
+        // each gain axis spans its candidates' values, on a log scale when they are
+        // positive and span a decade or more
+        let axes: Vec<(f64, f64, bool)> = (0..d)
+            .map(|k| {
+                let v = r.entries.iter().map(|e| o.candidates[e.candidate as usize].values[k]);
+                let (a, b) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+                (a, b, a > 0.0 && b / a >= 10.0)
+            })
+            .collect();
+        let norm = |k: usize, x: f64| -> f64 {
+            let (a, b, log) = axes[k];
+            if b <= a {
+                0.5
+            } else if log {
+                (x / a).ln() / (b / a).ln()
+            } else {
+                (x - a) / (b - a)
+            }
+        };
+        let inf_y = 1.08;
+        let mut chart = ChartBuilder::on(&plot)
+            .caption(title, ("sans-serif", 24))
+            .margin(30)
+            .x_label_area_size(40)
+            .build_cartesian_2d(-0.1..d as f64 + 0.1, -0.22..1.15)?;
+        let line_of = |e: &Entry| -> Vec<(f64, f64)> {
+            let v = &o.candidates[e.candidate as usize].values;
+            let mut pts: Vec<(f64, f64)> = (0..d).map(|k| (k as f64, norm(k, v[k]))).collect();
+            let obj = e.score.objective;
+            let y = if obj.is_finite() { (obj - lo) / (hi - lo) } else { inf_y };
+            pts.push((d as f64, y));
+            pts
+        };
+        // infeasible first, underneath; then feasible from the worst up, so the best lie on top
+        let mut order: Vec<&&Entry> = r.entries.iter().collect();
+        order.sort_by(|a, b| {
+            let key = |e: &Entry| if e.score.feasible() { e.score.objective } else { f64::INFINITY };
+            key(b).total_cmp(&key(a))
+        });
+        for e in order {
+            let ok = e.score.feasible() && e.score.objective.is_finite();
+            let c = if ok { viridis((e.score.objective - lo) / (hi - lo)) } else { RGBColor(190, 190, 190) };
+            chart.draw_series(LineSeries::new(line_of(e), c.stroke_width(2)))?;
+        }
+        let highlight = [(r.paper, "paper gains", true), (r.best, "best", false)];
+        for (id, label, dashed) in highlight {
+            let Some(e) = id.and_then(|c| r.entries.iter().find(|e| e.candidate == c)) else { continue };
+            let pts = line_of(e);
+            let style = BLACK.stroke_width(4);
+            let drawn = if dashed {
+                chart.draw_series(DashedLineSeries::new(pts, 14, 8, style))?
+            } else {
+                chart.draw_series(LineSeries::new(pts, style))?
+            };
+            let legend_style = BLACK.stroke_width(4);
+            drawn.label(label).legend(move |(x, y)| {
+                let gap = if dashed { 8 } else { 0 };
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (12, 0)], legend_style)
+                    + PathElement::new(vec![(12 + gap, 0), (30, 0)], legend_style)
+            });
+        }
+        // the axes with their names and end values
+        let font = ("sans-serif", 18).into_font();
+        for (k, (name, _)) in o.tune.space.iter().enumerate() {
+            let x = k as f64;
+            chart.draw_series(LineSeries::new([(x, 0.0), (x, 1.0)], BLACK.stroke_width(1)))?;
+            let (a, b, log) = axes[k];
+            let tag = if log { format!("{name} (log)") } else { name.clone() };
+            chart.draw_series([
+                Text::new(tag, (x - 0.05, 1.12), font.clone()),
+                Text::new(fmt(b), (x - 0.05, 1.055), font.clone()),
+                Text::new(fmt(a), (x - 0.05, -0.025), font.clone()),
+            ])?;
+        }
+        let x = d as f64;
+        chart.draw_series(LineSeries::new([(x, 0.0), (x, 1.0)], BLACK.stroke_width(1)))?;
+        chart.draw_series([
+            Text::new("objective".to_string(), (x - 0.1, 1.12), font.clone()),
+            Text::new(fmt(hi), (x + 0.02, 1.0), font.clone()),
+            Text::new(fmt(lo), (x + 0.02, -0.025), font.clone()),
+            Text::new("+inf".to_string(), (x + 0.02, inf_y), font),
+        ])?;
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerLeft)
+            .label_font(("sans-serif", 18))
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .draw()?;
+        colour_bar(&bar, lo, hi)
+    }
+}
+
+/// The two Pareto statistics of every feasible candidate, the front joined, the paper's
+/// gains and the best candidate marked.
+struct Pareto<'a> {
+    o: &'a TuneOutcome,
+    rung: Rung<'a>,
+    /// the Pareto statistics' positions in `TuneSpec::stats_used`
+    ia: usize,
+    ib: usize,
+}
+
+impl Figure for Pareto<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<(), DB> {
+        let (o, r) = (self.o, &self.rung);
+        let [a, b] = o.tune.pareto.as_ref().expect("a Pareto figure has Pareto statistics");
+        root.fill(&WHITE)?;
+        let point = |e: &Entry| {
+            e.score.stats[self.ia].zip(e.score.stats[self.ib]).filter(|(x, y)| x.is_finite() && y.is_finite())
+        };
+        let all: Vec<(f64, f64)> = r.entries.iter().filter_map(|e| point(e)).collect();
+        let range = |v: &mut dyn Iterator<Item = f64>| {
+            let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+            if !lo.is_finite() {
+                (0.0, 1.0)
+            } else {
+                let pad = if hi > lo { 0.06 * (hi - lo) } else { 0.5 * lo.abs().max(1e-9) };
+                (lo - pad, hi + pad)
+            }
+        };
+        let (x_lo, x_hi) = range(&mut all.iter().map(|p| p.0));
+        let (y_lo, y_hi) = range(&mut all.iter().map(|p| p.1));
+        let title = format!(
+            "{} Pareto front: {a} against {b}, both minimised ({} scenarios per candidate)",
+            o.tune.controller.label(),
+            r.scenarios
+        );
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 24))
+            .margin(20)
+            .x_label_area_size(60)
+            .y_label_area_size(110)
+            .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
+        chart
+            .configure_mesh()
+            .x_desc(format!("{a} [{}]", stat_unit(&a.metric)))
+            .y_desc(format!("{b} [{}]", stat_unit(&b.metric)))
+            .label_style(("sans-serif", 18))
+            .axis_desc_style(("sans-serif", 22))
+            .draw()?;
+        let c = colour(o.tune.controller);
+        let grey = RGBColor(150, 150, 150);
+        let infeasible: Vec<(f64, f64)> =
+            r.entries.iter().filter(|e| !e.score.feasible()).filter_map(|e| point(e)).collect();
+        let n_inf = r.entries.iter().filter(|e| !e.score.feasible()).count();
+        chart
+            .draw_series(infeasible.iter().map(|p| Cross::new(*p, 6, grey.stroke_width(2))))?
+            .label(format!("infeasible ({n_inf})"))
+            .legend(move |(x, y)| Cross::new((x + 12, y), 6, grey.stroke_width(2)));
+        let feasible: Vec<(f64, f64)> =
+            r.entries.iter().filter(|e| e.score.feasible()).filter_map(|e| point(e)).collect();
+        chart
+            .draw_series(feasible.iter().map(|p| Circle::new(*p, 6, c.mix(0.35).filled())))?
+            .label(format!("feasible candidates ({})", feasible.len()))
+            .legend(move |(x, y)| Circle::new((x + 12, y), 6, c.mix(0.35).filled()));
+        let mut front: Vec<(f64, f64)> =
+            r.entries.iter().filter(|e| e.pareto_optimal).filter_map(|e| point(e)).collect();
+        front.sort_by(|p, q| p.0.total_cmp(&q.0));
+        let n_front = front.len();
+        chart.draw_series(LineSeries::new(front.clone(), c.stroke_width(3)))?;
+        chart
+            .draw_series(front.iter().map(|p| Circle::new(*p, 8, c.filled())))?
+            .label(format!("Pareto front ({n_front})"))
+            .legend(move |(x, y)| Circle::new((x + 12, y), 8, c.filled()));
+        let marks = [(r.paper, "paper gains"), (r.best, "best (objective)")];
+        for (k, (id, label)) in marks.into_iter().enumerate() {
+            let Some(p) = id.and_then(|c| r.entries.iter().find(|e| e.candidate == c)).and_then(|e| point(e)) else {
+                continue;
+            };
+            let drawn = if k == 0 {
+                chart.draw_series([TriangleMarker::new(p, 14, BLACK.filled())])?
+            } else {
+                chart.draw_series([Circle::new(p, 14, BLACK.stroke_width(3))])?
+            };
+            if k == 0 {
+                drawn.label(label).legend(|(x, y)| TriangleMarker::new((x + 12, y), 9, BLACK.filled()));
+            } else {
+                drawn.label(label).legend(|(x, y)| Circle::new((x + 12, y), 9, BLACK.stroke_width(3)));
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font(("sans-serif", 18))
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .draw()?;
+        Ok(())
+    }
+}
+
+/// The unit of a statistic of `metric` (a settled fraction is a fraction).
+fn stat_unit(metric: &str) -> &'static str {
+    match metric {
+        "force_impulse_ns" => "N s",
+        "torque_impulse_nms" => "N m s",
+        "force_peak_n" => "N",
+        "torque_peak_nm" => "N m",
+        "delta_v_m_s" => "m/s",
+        m if m.ends_with("_settle_s") => "s",
+        m => {
+            crate::sim::ERROR_NAMES.iter().position(|e| m.starts_with(e)).map_or("", |i| crate::report::ERROR_UNITS[i])
+        }
+    }
+}
+
+/// Whether the first rung's candidates over two gains form a full grid; its axes if so.
+fn grid_axes(o: &TuneOutcome, entries: &[&Entry]) -> Option<(Vec<f64>, Vec<f64>)> {
+    if o.tune.space.len() != 2 {
+        return None;
+    }
+    let axis = |k: usize| {
+        let mut v: Vec<f64> = entries.iter().map(|e| o.candidates[e.candidate as usize].values[k]).collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        v
+    };
+    let (xs, ys) = (axis(0), axis(1));
+    (xs.len() * ys.len() == entries.len() && xs.len() <= 16 && ys.len() <= 16).then_some((xs, ys))
+}
+
+/// Draw the tune figures into `dir`: the objective, and the Pareto front when the search
+/// names Pareto statistics.
+pub fn tune_figures(dir: &OutputDir, o: &TuneOutcome) -> Result<Vec<Drawn>, OutputError> {
+    let mut drawn = Vec::new();
+    let rung = Rung::of(o);
+    if rung.entries.is_empty() {
+        return Ok(drawn);
+    }
+    let scope = "every flown candidate on the same first-rung scenarios; infeasible or +inf candidates grey";
+    match grid_axes(o, &rung.entries) {
+        Some((xs, ys)) => {
+            let caption = format!(
+                "Objective over the two searched gains ({scope}); the paper's gains and the best candidate outlined."
+            );
+            drawn.push(write_figure(dir, TUNE_FIGURES[0], caption, &Heatmap { o, rung, xs, ys })?);
+        }
+        None => {
+            let caption = format!(
+                "Objective in parallel coordinates: one line per candidate across its gains and its objective ({scope}); the paper's gains dashed, the best solid black."
+            );
+            drawn.push(write_figure(dir, TUNE_FIGURES[0], caption, &Parallel { o, rung })?);
+        }
+    }
+    if let Some([a, b]) = &o.tune.pareto {
+        let used = o.tune.stats_used();
+        let pos = |s| used.iter().position(|u| u == s);
+        if let (Some(ia), Some(ib)) = (pos(a), pos(b)) {
+            let caption = format!(
+                "Pareto front of {a} against {b} over the first rung's candidates, the paper's gains (triangle) and the best candidate by objective (ring) marked."
+            );
+            drawn.push(write_figure(dir, TUNE_FIGURES[1], caption, &Pareto { o, rung: Rung::of(o), ia, ib })?);
+        }
+    }
+    Ok(drawn)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn viridis_runs_from_purple_to_yellow_through_its_stops() {
+        assert_eq!(viridis(0.0), RGBColor(68, 1, 84));
+        assert_eq!(viridis(1.0), RGBColor(253, 231, 37));
+        assert_eq!(viridis(0.5), RGBColor(33, 144, 141));
+        assert_eq!(viridis(-3.0), viridis(0.0));
+        // luminance increases monotonically (a sequential map)
+        let lum = |c: RGBColor| 0.2126 * f64::from(c.0) + 0.7152 * f64::from(c.1) + 0.0722 * f64::from(c.2);
+        let l: Vec<f64> = (0..=100).map(|k| lum(viridis(k as f64 / 100.0))).collect();
+        assert!(l.windows(2).all(|w| w[1] >= w[0] - 1e-9), "{l:?}");
+    }
+}

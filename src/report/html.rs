@@ -1,0 +1,259 @@
+//! report.html: one self-contained page per result directory.
+//!
+//! The figures' PNGs are inlined as `data:` URIs (base64), the style sheet is inline, and
+//! there is no script and no external reference of any kind, so the page renders the same
+//! offline, from an e-mail attachment or a CI artefact store, with JavaScript off.
+//! Collapsible detail uses `<details>`, which needs no script.
+
+use crate::plots::Drawn;
+use crate::sink::{OutputDir, OutputError};
+use base64::Engine as _;
+use polars::prelude::*;
+use std::fmt::Write as _;
+
+/// The inline style sheet: readable tables, figures at full column width, print-friendly.
+const STYLE: &str = "body{font-family:'DejaVu Sans',Verdana,sans-serif;max-width:1250px;margin:2em auto;padding:0 1em;color:#222;line-height:1.4}\
+h1{font-size:1.6em;margin-bottom:.2em}h2{font-size:1.25em;border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.8em}\
+table{border-collapse:collapse;margin:.6em 0;font-size:.88em}th,td{border:1px solid #ccc;padding:.25em .55em;text-align:left}\
+th{background:#f2f2f2}td.n{text-align:right;font-variant-numeric:tabular-nums}\
+.pass{color:#0a6e2c;font-weight:bold}.fail{color:#b00020;font-weight:bold}\
+figure{margin:1.2em 0}figure img{width:100%;height:auto;border:1px solid #ddd}figcaption{font-size:.9em;color:#444}\
+pre{background:#f7f7f7;padding:.6em;overflow-x:auto;font-size:.85em}code{font-size:.95em}.aft{color:#0072b2}.pd{color:#d55e00}";
+
+/// The page's Content-Security-Policy: nothing may load but inline images and the inline
+/// style sheet, and no script may run, so a browser enforces what the report promises.
+pub const CSP: &str = "default-src 'none'; img-src data:; style-src 'unsafe-inline'";
+
+/// Escape text for HTML element content and attribute values.
+pub fn escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for ch in text.chars() {
+        match ch {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&#39;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// A page under construction: a title, a table of what was run, then sections.
+pub struct Page {
+    title: String,
+    meta: Vec<(String, String)>,
+    body: String,
+}
+
+impl Page {
+    pub fn new(title: &str) -> Self {
+        Self { title: title.to_string(), meta: Vec::new(), body: String::new() }
+    }
+
+    /// One row of the "what was run" table.
+    pub fn meta(&mut self, key: &str, value: impl std::fmt::Display) -> &mut Self {
+        self.meta.push((key.to_string(), value.to_string()));
+        self
+    }
+
+    /// A section heading.
+    pub fn heading(&mut self, text: &str) -> &mut Self {
+        let _ = writeln!(self.body, "<h2>{}</h2>", escape(text));
+        self
+    }
+
+    /// A paragraph of plain text.
+    pub fn paragraph(&mut self, text: &str) -> &mut Self {
+        let _ = writeln!(self.body, "<p>{}</p>", escape(text));
+        self
+    }
+
+    /// HTML the caller built (already escaped).
+    pub fn raw(&mut self, html: &str) -> &mut Self {
+        self.body.push_str(html);
+        self
+    }
+
+    /// Preformatted text (a printed table).
+    pub fn pre(&mut self, text: &str) -> &mut Self {
+        let _ = writeln!(self.body, "<pre>{}</pre>", escape(text));
+        self
+    }
+
+    /// The text prox-mc prints, with its Markdown pipe tables as HTML tables and every
+    /// other line as a paragraph.
+    pub fn markdown(&mut self, md: &str) -> &mut Self {
+        self.body.push_str(&markdown(md));
+        self
+    }
+
+    /// Each figure's PNG inlined, with its caption.
+    pub fn figures(&mut self, dir: &OutputDir, drawn: &[Drawn]) -> Result<&mut Self, OutputError> {
+        for d in drawn {
+            let path = dir.path().join(format!("{}.png", d.stem));
+            let bytes = std::fs::read(&path).map_err(|source| OutputError::Io { path, source })?;
+            let data = base64::engine::general_purpose::STANDARD.encode(bytes);
+            let _ = writeln!(
+                self.body,
+                "<figure id=\"{stem}\"><img alt=\"{alt}\" src=\"data:image/png;base64,{data}\"><figcaption><b>{stem}</b> (.png, .svg): {alt}</figcaption></figure>",
+                stem = escape(&d.stem),
+                alt = escape(&d.caption)
+            );
+        }
+        Ok(self)
+    }
+
+    /// The whole document.
+    pub fn render(&self) -> String {
+        let mut out = String::new();
+        let _ = write!(
+            out,
+            "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<meta http-equiv=\"Content-Security-Policy\" content=\"{CSP}\">\n<title>{t}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n<h1>{t}</h1>\n<table class=\"meta\">\n",
+            t = escape(&self.title)
+        );
+        for (k, v) in &self.meta {
+            let _ = writeln!(out, "<tr><th>{}</th><td>{}</td></tr>", escape(k), escape(v));
+        }
+        out.push_str("</table>\n");
+        out.push_str(&self.body);
+        out.push_str("</body>\n</html>\n");
+        out
+    }
+
+    /// Write it as report.html in `dir`, atomically.
+    pub fn write(&self, dir: &OutputDir) -> Result<(), OutputError> {
+        dir.write_text(REPORT, &self.render()).map(drop)
+    }
+}
+
+/// The report's file name.
+pub const REPORT: &str = "report.html";
+
+/// Markdown pipe tables to HTML tables (the row after the header is the rule); other
+/// non-empty lines to paragraphs. Cells are escaped; `PASS`/`FAIL` cells are coloured.
+pub fn markdown(md: &str) -> String {
+    let mut out = String::new();
+    let mut lines = md.lines().peekable();
+    let cells = |line: &str| -> Vec<String> {
+        line.trim().trim_start_matches('|').trim_end_matches('|').split('|').map(|c| c.trim().to_string()).collect()
+    };
+    while let Some(line) = lines.next() {
+        if line.trim_start().starts_with('|') {
+            out.push_str("<table>\n<tr>");
+            for c in cells(line) {
+                let _ = write!(out, "<th>{}</th>", escape(&c));
+            }
+            out.push_str("</tr>\n");
+            if lines.peek().is_some_and(|l| l.trim_start().starts_with("|-") || l.trim_start().starts_with("|:")) {
+                lines.next();
+            }
+            while let Some(row) = lines.next_if(|l| l.trim_start().starts_with('|')) {
+                out.push_str("<tr>");
+                for c in cells(row) {
+                    let _ = write!(out, "<td{}>{}</td>", verdict_class(&c), escape(&c));
+                }
+                out.push_str("</tr>\n");
+            }
+            out.push_str("</table>\n");
+        } else if !line.trim().is_empty() {
+            let _ = writeln!(out, "<p>{}</p>", escape(line));
+        }
+    }
+    out
+}
+
+fn verdict_class(cell: &str) -> &'static str {
+    match cell {
+        "PASS" => " class=\"pass\"",
+        "FAIL" => " class=\"fail\"",
+        c if numeric(c) => " class=\"n\"",
+        _ => "",
+    }
+}
+
+/// Whether a cell reads as a number (right-aligned), e.g. `0.52`, `5.00e-3`, `92.2% [90.4, 93.7]`, `inf`.
+fn numeric(cell: &str) -> bool {
+    let head = cell.split([' ', '%']).next().unwrap_or("");
+    head.parse::<f64>().is_ok() || matches!(head, "never" | "-")
+}
+
+/// A data frame as an HTML table (numbers to 6 significant figures, nulls as "-").
+pub fn frame_table(df: &DataFrame) -> String {
+    let mut out = String::from("<table>\n<tr>");
+    for c in df.columns() {
+        let _ = write!(out, "<th>{}</th>", escape(c.name()));
+    }
+    out.push_str("</tr>\n");
+    for i in 0..df.height() {
+        out.push_str("<tr>");
+        for c in df.columns() {
+            let v = c.get(i).map(|v| cell(&v)).unwrap_or_default();
+            let _ = write!(out, "<td{}>{}</td>", if numeric(&v) { " class=\"n\"" } else { "" }, escape(&v));
+        }
+        out.push_str("</tr>\n");
+    }
+    out.push_str("</table>\n");
+    out
+}
+
+fn cell(v: &AnyValue) -> String {
+    match v {
+        AnyValue::Null => "-".into(),
+        AnyValue::Float64(x) => number(*x),
+        AnyValue::Float32(x) => number(f64::from(*x)),
+        AnyValue::String(s) => s.to_string(),
+        AnyValue::StringOwned(s) => s.to_string(),
+        other => other.to_string(),
+    }
+}
+
+/// A number to six significant figures, `inf` spelled out.
+pub fn number(x: f64) -> String {
+    if x.is_infinite() {
+        if x > 0.0 { "inf".into() } else { "-inf".into() }
+    } else if x == 0.0 || (1e-3..1e6).contains(&x.abs()) {
+        let digits = if x == 0.0 { 0 } else { (5 - x.abs().log10().floor() as i32).max(0) as usize };
+        format!("{x:.digits$}")
+    } else {
+        format!("{x:.5e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn text_is_escaped_everywhere() {
+        assert_eq!(escape("<a href=\"x\">&'"), "&lt;a href=&quot;x&quot;&gt;&amp;&#39;");
+        let mut p = Page::new("a < b");
+        p.meta("file", "<script>").paragraph("x & y");
+        let html = p.render();
+        assert!(!html.contains("<script>"));
+        assert!(html.contains("&lt;script&gt;") && html.contains("x &amp; y") && html.contains("a &lt; b"));
+    }
+
+    #[test]
+    fn pipe_tables_become_tables_and_verdicts_are_coloured() {
+        let md = "intro line\n| a | b |\n|---|---:|\n| 1 | PASS |\n| 2 | FAIL |\n\nafter";
+        let html = markdown(md);
+        assert_eq!(html.matches("<table>").count(), 1);
+        assert!(html.contains("<th>a</th><th>b</th>"));
+        assert!(html.contains("<td class=\"n\">1</td><td class=\"pass\">PASS</td>"));
+        assert!(html.contains("<td class=\"fail\">FAIL</td>"));
+        assert!(html.starts_with("<p>intro line</p>") && html.ends_with("<p>after</p>\n"));
+        assert!(!html.contains("---"));
+    }
+
+    #[test]
+    fn numbers_keep_six_significant_figures() {
+        assert_eq!(number(0.0), "0");
+        assert_eq!(number(1.0), "1.00000");
+        assert_eq!(number(123.456789), "123.457");
+        assert_eq!(number(0.00123456789), "0.00123457");
+        assert_eq!(number(1.5e-7), "1.50000e-7");
+        assert_eq!(number(f64::INFINITY), "inf");
+    }
+}

@@ -1,0 +1,296 @@
+//! Figures, sensitivity.parquet and report.html of `prox-mc run` and `prox-mc tune`:
+//! every figure decodes at its size and is not blank, the legends agree with
+//! summary.parquet, the Spearman correlations are recomputed from runs.parquet by another
+//! algorithm, and the report is self-contained (only inline data, no script).
+
+use super::common::*;
+use base64::Engine as _;
+use prox_mc::plots::{CAMPAIGN_FIGURES, FIGURE_PX, TUNE_FIGURES};
+use prox_mc::scenario::PARAM_NAMES;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+fn prox_mc(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_prox-mc")).args(args).current_dir(cwd).output().unwrap()
+}
+
+/// robustness.yaml at a 10 s horizon: 60 dispersed runs, both controllers, flown once for
+/// every test of this file (`out`), and once more with `--no-plots` (`bare`).
+struct Flown {
+    _tmp: tempfile::TempDir,
+    out: PathBuf,
+    bare: PathBuf,
+}
+
+fn flown() -> &'static Flown {
+    static FLOWN: OnceLock<Flown> = OnceLock::new();
+    FLOWN.get_or_init(|| {
+        let tmp = tempfile::tempdir().unwrap();
+        let text = read(&repo().join("campaigns/robustness.yaml"));
+        let text = edit(&text, "horizon_s: 40.0", "horizon_s: 10.0");
+        let text = edit(&text, "final_window_s: 10.0", "final_window_s: 2.0");
+        let file = tmp.path().join("rob.yaml");
+        std::fs::write(&file, text).unwrap();
+        let run = |dir: &Path, extra: &[&str]| {
+            let mut args =
+                vec!["run", file.to_str().unwrap(), "--runs", "60", "--quiet", "--out", dir.to_str().unwrap()];
+            args.extend(extra);
+            let o = prox_mc(&args, tmp.path());
+            // the gates are for the 40 s horizon: some fail here (exit 1), which is fine
+            assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
+        };
+        let (out, bare) = (tmp.path().join("out"), tmp.path().join("bare"));
+        run(&out, &[]);
+        run(&bare, &["--no-plots"]);
+        Flown { _tmp: tmp, out, bare }
+    })
+}
+
+/// A PNG decodes at the figure size and is not blank (grey-level variance above a floor).
+fn assert_png(path: &Path) {
+    let img = image::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())).to_luma8();
+    assert_eq!(img.dimensions(), FIGURE_PX, "{}", path.display());
+    let px: Vec<f64> = img.pixels().map(|p| f64::from(p.0[0])).collect();
+    let mean = px.iter().sum::<f64>() / px.len() as f64;
+    let var = px.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / px.len() as f64;
+    assert!(var > 100.0, "{} looks blank (variance {var})", path.display());
+}
+
+/// An SVG of the figure size, holding every `needle` (axis labels, legends).
+fn assert_svg(path: &Path, needles: &[&str]) -> String {
+    let svg = read(path);
+    let (w, h) = FIGURE_PX;
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{}", path.display());
+    assert!(svg.contains(&format!("width=\"{w}\"")) && svg.contains(&format!("height=\"{h}\"")), "{}", path.display());
+    for n in needles {
+        assert!(svg.contains(n), "{} lacks {n:?}", path.display());
+    }
+    svg
+}
+
+/// report.html holds only inline data: no URL, no script, every image a data: URI equal
+/// to the PNG beside it; and it names the command, the seed and the version.
+pub(super) fn assert_report(dir: &Path, stems: &[&str], needles: &[&str]) -> String {
+    let html = read(&dir.join("report.html"));
+    assert!(html.starts_with("<!DOCTYPE html>") && html.trim_end().ends_with("</html>"));
+    for bad in ["http://", "https://", "<script", "href=", "url("] {
+        assert!(!html.contains(bad), "report.html contains {bad:?}");
+    }
+    let srcs: Vec<&str> = html.split("src=\"").skip(1).collect();
+    assert_eq!(srcs.len(), stems.len(), "one inline image per figure");
+    for src in &srcs {
+        assert!(src.starts_with("data:image/png;base64,"), "{}", &src[..40.min(src.len())]);
+    }
+    for stem in stems {
+        let at = html.find(&format!("<figure id=\"{stem}\">")).unwrap_or_else(|| panic!("no figure {stem}"));
+        let data = html[at..].split("base64,").nth(1).unwrap().split('"').next().unwrap();
+        let bytes = base64::engine::general_purpose::STANDARD.decode(data).unwrap();
+        assert_eq!(bytes, std::fs::read(dir.join(format!("{stem}.png"))).unwrap(), "{stem}: inline != file");
+    }
+    for n in needles.iter().chain(&[env!("CARGO_PKG_VERSION"), "wall time"]) {
+        assert!(html.contains(n), "report.html lacks {n:?}");
+    }
+    html
+}
+
+#[test]
+fn run_draws_every_campaign_figure_and_a_self_contained_report() {
+    let f = flown();
+    for stem in CAMPAIGN_FIGURES {
+        assert_png(&f.out.join(format!("{stem}.png")));
+    }
+    assert_svg(
+        &f.out.join("fig_settle_ecdf.svg"),
+        &["q_e settling time [s]", "fraction of runs settled", "AFT", "PD-H∞"],
+    );
+    assert_svg(&f.out.join("fig_steady_peak.svg"), &["r_e steady peak", "[m]", "band"]);
+    assert_svg(
+        &f.out.join("fig_paired_settle.svg"),
+        &["PD-H∞ q_e settling time [s]", "AFT q_e settling time [s]", "diagonal"],
+    );
+    assert_svg(&f.out.join("fig_paired_peak.svg"), &["AFT r_e steady peak [m]"]);
+    assert_svg(&f.out.join("fig_sensitivity.svg"), &["Spearman", "target_rate_norm_rad_s", "q settle"]);
+    assert_svg(&f.out.join("fig_sensitivity_top.svg"), &["rho AFT"]);
+    let html = assert_report(&f.out, &CAMPAIGN_FIGURES, &["prox-mc run", "rob.yaml", "<th>seed</th><td>1</td>"]);
+    assert!(html.contains("Threshold verdicts") && html.contains("Paired comparison") && html.contains("Sensitivity"));
+
+    let manifest: serde_json::Value = serde_json::from_str(&read(&f.out.join("manifest.json"))).unwrap();
+    let files: Vec<&str> = manifest["files"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    for stem in CAMPAIGN_FIGURES {
+        assert!(files.contains(&format!("{stem}.png").as_str()) && files.contains(&format!("{stem}.svg").as_str()));
+    }
+    assert!(files.contains(&"report.html") && files.contains(&"sensitivity.parquet"));
+    assert!(manifest["figures_wall_s"].as_f64().unwrap() > 0.0);
+    let leftovers: Vec<String> = std::fs::read_dir(&f.out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+}
+
+#[test]
+fn no_plots_draws_nothing_but_keeps_the_report_and_sensitivity() {
+    let f = flown();
+    let names: Vec<String> =
+        std::fs::read_dir(&f.bare).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    assert!(names.iter().all(|n| !n.starts_with("fig_")), "{names:?}");
+    assert!(names.contains(&"sensitivity.parquet".to_string()));
+    let html = assert_report(&f.bare, &[], &["--no-plots"]);
+    assert!(html.contains("Summary"));
+    // the data do not depend on the figures
+    assert_eq!(std::fs::read(f.bare.join("runs.parquet")).unwrap(), std::fs::read(f.out.join("runs.parquet")).unwrap());
+    assert_eq!(
+        std::fs::read(f.bare.join("sensitivity.parquet")).unwrap(),
+        std::fs::read(f.out.join("sensitivity.parquet")).unwrap()
+    );
+}
+
+/// The ECDF legends state the settled fraction of summary.parquet, and the missing mass.
+#[test]
+fn ecdf_legends_state_the_settled_fraction_of_the_summary() {
+    let f = flown();
+    let svg = read(&f.out.join("fig_settle_ecdf.svg"));
+    let summary = read_parquet(&f.out.join("summary.parquet"));
+    let (ctrl, metric, frac) =
+        (texts(&summary, "controller"), texts(&summary, "metric"), f64s(&summary, "settled_fraction"));
+    let mut checked = 0;
+    for i in 0..summary.height() {
+        if let Some(sf) = frac[i] {
+            let label = if ctrl[i] == "aft" { "AFT" } else { "PD-H∞" };
+            let text = format!("{label}: {:.1}% settled; missing {:.1}%", 100.0 * sf, 100.0 * (1.0 - sf));
+            assert!(svg.contains(&text), "{} {}: no {text:?}", ctrl[i], metric[i]);
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 8, "four settling times of two controllers");
+}
+
+/// Average ranks by counting, O(n^2): rank_i = 1 + #{x_j < x_i} + (#{x_j = x_i} - 1) / 2.
+fn count_ranks(x: &[f64]) -> Vec<f64> {
+    x.iter()
+        .map(|a| {
+            let less = x.iter().filter(|b| *b < a).count() as f64;
+            let equal = x.iter().filter(|b| *b == a).count() as f64;
+            1.0 + less + (equal - 1.0) / 2.0
+        })
+        .collect()
+}
+
+fn pearson(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let cov: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let vx: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
+    let vy: f64 = y.iter().map(|b| (b - my).powi(2)).sum();
+    cov / (vx * vy).sqrt()
+}
+
+/// Oracle: every correlation of sensitivity.parquet recomputed from runs.parquet, ranks by
+/// counting instead of sorting, a never-settled or missing metric as +inf; the parameter
+/// set is exactly the varying columns plus the derived ones; rows sorted by importance.
+#[test]
+fn sensitivity_matches_a_recomputation_from_runs_parquet() {
+    let f = flown();
+    let runs = read_parquet(&f.out.join("runs.parquet"));
+    let sens = read_parquet(&f.out.join("sensitivity.parquet"));
+    let ctrl = texts(&runs, "controller");
+    let rows_of = |c: &str| -> Vec<usize> { (0..runs.height()).filter(|&i| ctrl[i] == c).collect() };
+    let column = |name: &str, rows: &[usize]| -> Vec<f64> {
+        let v = f64s(&runs, name);
+        rows.iter().map(|&i| v[i].unwrap_or(f64::INFINITY)).collect()
+    };
+    let aft_rows = rows_of("aft");
+    let param = |name: &str| -> Vec<f64> {
+        if name == "target_rate_norm_rad_s" {
+            let c: Vec<Vec<f64>> = (1..=3).map(|k| column(&format!("p_target_rate_rad_s_{k}"), &aft_rows)).collect();
+            (0..aft_rows.len()).map(|i| (c[0][i].powi(2) + c[1][i].powi(2) + c[2][i].powi(2)).sqrt()).collect()
+        } else {
+            column(name, &aft_rows)
+        }
+    };
+    let (p, c, m, rho) =
+        (texts(&sens, "parameter"), texts(&sens, "controller"), texts(&sens, "metric"), f64s(&sens, "spearman"));
+    let derived: Vec<Option<bool>> = sens.column("derived").unwrap().bool().unwrap().iter().collect();
+    let mut checked = 0;
+    for i in 0..sens.height() {
+        if derived[i] == Some(true) && p[i] != "target_rate_norm_rad_s" {
+            continue; // the other derived parameters are checked by their definitions in the unit tests
+        }
+        let x = count_ranks(&param(&p[i]));
+        let y = count_ranks(&column(&m[i], &rows_of(&c[i])));
+        let expected = pearson(&x, &y);
+        match rho[i] {
+            Some(got) => assert!((got - expected).abs() < 1e-12, "{} {} {}: {got} vs {expected}", p[i], c[i], m[i]),
+            None => assert!(expected.is_nan(), "{} {} {}: null, but rho = {expected}", p[i], c[i], m[i]),
+        }
+        checked += 1;
+    }
+    assert!(checked > 500, "{checked}");
+    // exactly the varying columns (plus the derived ones)
+    let listed: std::collections::BTreeSet<&str> =
+        (0..sens.height()).filter(|&i| derived[i] == Some(false)).map(|i| p[i].as_str()).collect();
+    for name in PARAM_NAMES.iter() {
+        let v = param(name);
+        let varies = v.windows(2).any(|w| w[0] != w[1]);
+        assert_eq!(listed.contains(name.as_str()), varies, "{name}");
+    }
+    // sorted by importance: the largest |rho| of each parameter does not increase
+    let rank: Vec<u32> = sens.column("importance_rank").unwrap().u32().unwrap().iter().map(Option::unwrap).collect();
+    let mut best = std::collections::BTreeMap::new();
+    for i in 0..sens.height() {
+        let e = best.entry(rank[i]).or_insert(0.0f64);
+        *e = e.max(rho[i].map_or(0.0, f64::abs));
+    }
+    let order: Vec<f64> = best.values().copied().collect();
+    assert!(order.windows(2).all(|w| w[0] >= w[1]), "{order:?}");
+    // the tumble rate leads, as the campaign findings say
+    assert_eq!(p[0], "target_rate_norm_rad_s");
+}
+
+/// A temporary directory with a 1 s-horizon base and a tune file with `body`.
+fn tune_in(body: &str) -> (tempfile::TempDir, PathBuf) {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("base.yaml"), short_smoke(&smoke_text())).unwrap();
+    let file = tmp.path().join("tune.yaml");
+    std::fs::write(&file, format!("name: t\nbase: base.yaml\ncontroller: aft\nruns: 6\n{body}")).unwrap();
+    let out = tmp.path().join("out");
+    let o = prox_mc(&["tune", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"], tmp.path());
+    assert_eq!(o.status.code(), Some(0), "{}\n{}", stdout(&o), stderr(&o));
+    (tmp, out)
+}
+
+const PARETO: &str = "objective: {r_e_steady_peak.p95: 1.0, force_impulse_ns.mean: 0.001}\npareto: [r_e_steady_peak.p95, force_impulse_ns.mean]\n";
+
+#[test]
+fn tune_draws_a_heatmap_for_two_grid_gains_and_the_pareto_front() {
+    let (tmp, out) =
+        tune_in(&format!("search: grid\ngains:\n  k2: [150.0, 300.0, 600.0]\n  alpha: [0.6, 0.7]\n{PARETO}"));
+    for stem in TUNE_FIGURES {
+        assert_png(&out.join(format!("{stem}.png")));
+    }
+    // k2 = 300, alpha = 0.6 are the paper's: marked in both figures
+    assert_svg(&out.join("fig_tune_objective.svg"), &["objective over k2 and alpha", "paper gains", "best"]);
+    assert_svg(
+        &out.join("fig_tune_pareto.svg"),
+        &["Pareto front", "r_e_steady_peak.p95 [m]", "force_impulse_ns.mean [N s]", "paper gains"],
+    );
+    assert_report(&out, &TUNE_FIGURES, &["prox-mc tune", "tune.yaml", "Ranking"]);
+    drop(tmp);
+}
+
+#[test]
+fn tune_draws_parallel_coordinates_for_more_gains_and_no_pareto_without_one() {
+    let (tmp, out) = tune_in(
+        "search: grid\ngains:\n  k1: [700.0, 1400.0]\n  k2: [150.0, 300.0]\n  alpha: [0.6, 0.7]\nobjective: {r_e_steady_peak.p95: 1.0}\n",
+    );
+    assert_png(&out.join("fig_tune_objective.png"));
+    assert_svg(
+        &out.join("fig_tune_objective.svg"),
+        &["parallel coordinates", "k1", "alpha", "objective", "paper gains"],
+    );
+    assert!(!out.join("fig_tune_pareto.png").exists(), "no Pareto statistics, no Pareto figure");
+    assert_report(&out, &["fig_tune_objective"], &["prox-mc tune"]);
+    drop(tmp);
+}
