@@ -10,9 +10,14 @@
 //! ranks as `+inf`, the worst, as in the summary's quantiles: so a parameter that makes
 //! runs fail correlates positively with the metric. Ties share their mean rank.
 //!
-//! Memory: the key metrics of every run stay in memory for the figures (8 bytes per run,
-//! metric and controller: 160 bytes per run, 16 MB at 100,000 runs), with their ranks
-//! (4 bytes each); parameters are read from runs.parquet one column at a time.
+//! Memory: the key metrics of the runs stay in memory for the figures (8 bytes per run,
+//! metric and controller: 160 bytes per run), with their ranks (4 bytes each); parameters
+//! are read from runs.parquet one column at a time. So that memory does not grow with the
+//! campaign, a campaign of more than [`MAX_RUNS`] runs is represented by its first
+//! `MAX_RUNS` runs: the runs are independent draws, so these are a uniform random sample
+//! (the standard error of a correlation is then below 0.007), and `n` in
+//! sensitivity.parquet and the figure titles say how many were used. summary.parquet
+//! stays exact over every run.
 
 use crate::control::ControllerKind;
 use crate::scenario::PARAM_NAMES;
@@ -111,11 +116,17 @@ fn pearson_ranks(x: &[f32], y: &[f32]) -> Option<f64> {
     (sxx > 0.0 && syy > 0.0).then(|| (sxy / (sxx * syy).sqrt()).clamp(-1.0, 1.0))
 }
 
-/// The key metrics of every run of a campaign, read back from its runs.parquet.
+/// The most runs the figures and sensitivity.parquet read (the first ones).
+pub const MAX_RUNS: usize = 20_000;
+
+/// The key metrics of the runs of a campaign (the first [`MAX_RUNS`]), read back from its
+/// runs.parquet.
 pub struct CampaignData {
     pub controllers: Vec<ControllerKind>,
-    /// runs (rows / controllers)
+    /// runs read: the first `n` of `total`
     pub n: usize,
+    /// runs in runs.parquet
+    pub total: usize,
     /// `completed[c][i]`: controller c's run i ended `ok`
     pub completed: Vec<Vec<bool>>,
     /// `values[c][k][i]`: [`KEY_METRICS`]`[k]` of controller c in run i; NaN when null
@@ -128,10 +139,12 @@ fn parquet_err(path: &Path) -> impl Fn(PolarsError) -> OutputError + '_ {
     move |source| OutputError::Parquet { path: path.to_path_buf(), source }
 }
 
-fn read_columns(path: &Path, names: &[&str]) -> Result<DataFrame, OutputError> {
+/// The first `rows` rows of columns `names`.
+fn read_columns(path: &Path, names: &[&str], rows: usize) -> Result<DataFrame, OutputError> {
     let file = std::fs::File::open(path).map_err(|source| OutputError::Io { path: path.to_path_buf(), source })?;
     ParquetReader::new(file)
         .with_columns(Some(names.iter().map(|s| s.to_string()).collect()))
+        .with_slice(Some((0, rows)))
         .finish()
         .map_err(parquet_err(path))
 }
@@ -147,34 +160,39 @@ impl CampaignData {
     /// controller) order, as `sink::RunsWriter` writes them; checked).
     pub fn read(path: &Path, controllers: &[ControllerKind]) -> Result<Self, OutputError> {
         let nc = controllers.len();
-        let head = read_columns(path, &["controller", "status"])?;
+        let rows = crate::sink::row_count(path)?;
         let bad = |why: String| OutputError::Io { path: path.to_path_buf(), source: std::io::Error::other(why) };
-        if nc == 0 || !head.height().is_multiple_of(nc) {
-            return Err(bad(format!("{} rows is not a whole number of runs of {nc} controllers", head.height())));
+        if nc == 0 || !rows.is_multiple_of(nc) {
+            return Err(bad(format!("{rows} rows is not a whole number of runs of {nc} controllers")));
         }
-        let n = head.height() / nc;
-        let strs = |name: &str| -> Result<Vec<String>, OutputError> {
-            let c = head.column(name).and_then(|s| s.str().cloned()).map_err(parquet_err(path))?;
-            Ok(c.iter().map(|v| v.unwrap_or_default().to_string()).collect())
-        };
-        let (names, statuses) = (strs("controller")?, strs("status")?);
-        for (i, name) in names.iter().enumerate() {
-            if name != controllers[i % nc].name() {
-                return Err(bad(format!("row {i} is controller {name}, not {}", controllers[i % nc].name())));
+        let (total, n) = (rows / nc, (rows / nc).min(MAX_RUNS));
+        let head = read_columns(path, &["controller", "status"], n * nc)?;
+        let column = |name: &str| head.column(name).and_then(|s| s.str().cloned()).map_err(parquet_err(path));
+        for (i, name) in column("controller")?.iter().enumerate() {
+            let want = controllers[i % nc].name();
+            if name != Some(want) {
+                return Err(bad(format!("row {i} is controller {name:?}, not {want}")));
             }
         }
+        let statuses = column("status")?;
         let completed: Vec<Vec<bool>> =
-            (0..nc).map(|c| statuses.iter().skip(c).step_by(nc).map(|s| s == "ok").collect()).collect();
-        let drawn = statuses.iter().step_by(nc).map(|s| s != "sample_failed").collect();
+            (0..nc).map(|c| statuses.iter().skip(c).step_by(nc).map(|s| s == Some("ok")).collect()).collect();
+        let drawn = statuses.iter().step_by(nc).map(|s| s != Some("sample_failed")).collect();
         drop(head);
         let mut values = vec![Vec::with_capacity(KEY_METRICS.len()); nc];
         for m in KEY_METRICS {
-            let df = read_columns(path, &[m])?;
+            let df = read_columns(path, &[m], n * nc)?;
             for (c, v) in values.iter_mut().enumerate() {
                 v.push(f64_rows(&df, m, c, nc, path)?);
             }
         }
-        Ok(Self { controllers: controllers.to_vec(), n, completed, values, drawn })
+        Ok(Self { controllers: controllers.to_vec(), n, total, completed, values, drawn })
+    }
+
+    /// " (the first 20000 of 100000 runs)" when the campaign has more than [`MAX_RUNS`]
+    /// runs, for figure titles.
+    pub fn scope(&self) -> String {
+        if self.n < self.total { format!(" (the first {} of {} runs)", self.n, self.total) } else { String::new() }
     }
 
     /// Values of metric `k` of controller `c` over the drawn runs, null as `+inf`.
@@ -198,7 +216,7 @@ impl CampaignData {
         let norm = |names: &[String], other: Option<&[String]>| -> Result<Vec<f64>, OutputError> {
             let mut all: Vec<&str> = names.iter().map(String::as_str).collect();
             all.extend(other.unwrap_or_default().iter().map(String::as_str));
-            let df = read_columns(path, &all)?;
+            let df = read_columns(path, &all, self.n * nc)?;
             let a: Vec<Vec<f64>> = names.iter().map(|m| f64_rows(&df, m, 0, nc, path)).collect::<Result<_, _>>()?;
             let b: Vec<Vec<f64>> =
                 other.unwrap_or_default().iter().map(|m| f64_rows(&df, m, 0, nc, path)).collect::<Result<_, _>>()?;
@@ -216,7 +234,7 @@ impl CampaignData {
             "attitude_offset0_deg" => {
                 let (qc, qt) = (cols("chaser", "attitude_q", 4), cols("target", "attitude_q", 4));
                 let all: Vec<&str> = qc.iter().chain(&qt).map(String::as_str).collect();
-                let df = read_columns(path, &all)?;
+                let df = read_columns(path, &all, self.n * nc)?;
                 let q: Vec<Vec<f64>> = all.iter().map(|m| f64_rows(&df, m, 0, nc, path)).collect::<Result<_, _>>()?;
                 Ok((0..self.n)
                     .map(|i| {
@@ -226,7 +244,7 @@ impl CampaignData {
                     .collect())
             }
             _ => {
-                let df = read_columns(path, &[name])?;
+                let df = read_columns(path, &[name], self.n * nc)?;
                 f64_rows(&df, name, 0, nc, path)
             }
         }

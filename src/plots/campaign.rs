@@ -7,7 +7,7 @@
 //! runs per panel: above that, every k-th run (runs are independent draws, so this is a
 //! uniform subsample), and the panel title says so. Curves and histograms use every run.
 
-use super::{DrawResult, Drawn, Figure, PD_COLOUR, colour, write_figure};
+use super::{DrawResult, Drawn, Figure, PD_COLOUR, colour, legend, write_figure};
 use crate::control::ControllerKind;
 use crate::sensitivity::{CampaignData, KEY_METRIC_SHORT, KEY_METRICS, Sensitivity};
 use crate::sim::ERROR_NAMES;
@@ -81,24 +81,6 @@ fn thinning(n: usize) -> (usize, String) {
     (k, note)
 }
 
-fn legend<'a, DB, X, Y>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
-    pos: SeriesLabelPosition,
-) -> DrawResult<(), DB>
-where
-    DB: DrawingBackend + 'a,
-    X: plotters::coord::ranged1d::Ranged,
-    Y: plotters::coord::ranged1d::Ranged,
-{
-    chart
-        .configure_series_labels()
-        .position(pos)
-        .label_font(("sans-serif", 17))
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .draw()
-}
-
 /// Settling-time empirical CDFs, one panel per error: the fraction of all runs settled
 /// by t. A curve ends below 1 by the runs that never settled (or did not complete).
 struct EcdfFigure<'a>(&'a CampaignFigures<'a>);
@@ -113,7 +95,7 @@ impl Figure for EcdfFigure<'_> {
             let e = ERROR_NAMES[i];
             let mut chart = ChartBuilder::on(area)
                 .caption(
-                    format!("{e}: settling time into the band {}", band_text(f.bands[i], UNITS[i])),
+                    format!("{e}: settling time into the band {}{}", band_text(f.bands[i], UNITS[i]), d.scope()),
                     ("sans-serif", 22),
                 )
                 .margin(12)
@@ -196,7 +178,7 @@ impl Figure for PeakHistogramFigure<'_> {
                 .collect();
             let top = counts.iter().flatten().fold(0.0f64, |m, x| m.max(*x)).max(1e-3) * 1.15;
             let mut chart = ChartBuilder::on(area)
-                .caption(format!("{e}: steady-state peak over the final window"), ("sans-serif", 22))
+                .caption(format!("{e}: steady-state peak over the final window{}", d.scope()), ("sans-serif", 22))
                 .margin(12)
                 .x_label_area_size(45)
                 .y_label_area_size(70)
@@ -384,8 +366,13 @@ impl Figure for SensitivityFigure<'_> {
         let rows = s.rows.len().min(TOP_PARAMETERS);
         let cols = s.columns.len();
         let title = format!(
-            "Sensitivity: Spearman rank correlation of each sampled parameter with each metric ({} runs; the {rows} strongest of {} varying parameters)",
+            "Sensitivity: Spearman rank correlation of each sampled parameter with each metric ({} runs{}; the {rows} strongest of {} varying parameters)",
             s.n,
+            if self.0.data.n < self.0.data.total {
+                format!(", the first of {}", self.0.data.total)
+            } else {
+                String::new()
+            },
             s.rows.len()
         );
         root.draw(&Text::new(title, (20, 12), ("sans-serif", 21).into_font()))?;
@@ -411,9 +398,9 @@ impl Figure for SensitivityFigure<'_> {
         }
         root.draw(&Rectangle::new([(bx0, by), (bx1, by + 18)], BLACK))?;
         let small = ("sans-serif", 16).into_font();
-        for (rho, dx) in [(-1.0, -8), (0.0, -4), (1.0, -10)] {
-            let x = bx0 + ((rho + 1.0) / 2.0 * f64::from(bx1 - bx0)) as i32 + dx;
-            root.draw(&Text::new(format!("{rho:+.0}"), (x, by + 24), small.clone()))?;
+        for (label, at, dx) in [("-1", 0.0, -8), ("0", 0.5, -4), ("+1", 1.0, -10)] {
+            let x = bx0 + (at * f64::from(bx1 - bx0)) as i32 + dx;
+            root.draw(&Text::new(label, (x, by + 24), small.clone()))?;
         }
         root.draw(&Text::new("Spearman rho", (bx0 + 90, by - 22), small))?;
         let vertical = ("sans-serif", 17).into_font().transform(FontTransform::Rotate270);
@@ -562,37 +549,30 @@ fn metric_unit(metric: &str) -> &'static str {
 
 /// Draw the campaign figures into `dir`. The paired figures need both controllers.
 pub fn campaign_figures(dir: &OutputDir, f: &CampaignFigures) -> Result<Vec<Drawn>, OutputError> {
+    let scope = f.data.scope();
+    let caption = |text: &str| if scope.is_empty() { text.to_string() } else { format!("{text} Drawn from{scope}.") };
     let mut drawn = Vec::new();
     let ecdf = "Empirical CDFs of each error's settling time (fraction of all runs settled by t). The gap between a curve's end and 1 is the runs that never settled within the horizon, or did not complete; the legend states it.";
-    drawn.push(write_figure(dir, CAMPAIGN_FIGURES[0], ecdf.into(), &EcdfFigure(f))?);
+    drawn.push(write_figure(dir, CAMPAIGN_FIGURES[0], caption(ecdf), &EcdfFigure(f))?);
     let hist = "Histograms of each error's steady-state peak (max_i |e_i| over the final window), log scale, as a fraction of runs per bin; the settling band dashed.";
-    drawn.push(write_figure(dir, CAMPAIGN_FIGURES[1], hist.into(), &PeakHistogramFigure(f))?);
+    drawn.push(write_figure(dir, CAMPAIGN_FIGURES[1], caption(hist), &PeakHistogramFigure(f))?);
     let both =
         pair_index(f.data, ControllerKind::Aft).is_some() && pair_index(f.data, ControllerKind::PdHinf).is_some();
     if both {
         let paired = "Paired comparison on the same scenario (common random numbers): PD-H∞ on x, AFT on y. Below the diagonal AFT is better (blue), above it PD-H∞ (vermillion). Runs that never settled sit on the 'never settled' line beyond the horizon; runs where either controller failed are left out.";
-        drawn.push(write_figure(
-            dir,
-            CAMPAIGN_FIGURES[2],
-            format!("Settling times. {paired}"),
-            &PairedFigure { f, settle: true },
-        )?);
-        drawn.push(write_figure(
-            dir,
-            CAMPAIGN_FIGURES[3],
-            format!("Steady-state peaks (log-log). {paired}"),
-            &PairedFigure { f, settle: false },
-        )?);
+        let settle = caption(&format!("Settling times. {paired}"));
+        drawn.push(write_figure(dir, CAMPAIGN_FIGURES[2], settle, &PairedFigure { f, settle: true })?);
+        let peak = caption(&format!("Steady-state peaks (log-log). {paired}"));
+        drawn.push(write_figure(dir, CAMPAIGN_FIGURES[3], peak, &PairedFigure { f, settle: false })?);
     }
     let sens = format!(
-        "Spearman rank correlation of each sampled parameter with each key metric, per controller, the {} strongest parameters sorted by their largest |rho|. The full table is sensitivity.parquet.",
-        TOP_PARAMETERS
+        "Spearman rank correlation of each sampled parameter with each key metric, per controller, the {TOP_PARAMETERS} strongest parameters sorted by their largest |rho|. The full table is sensitivity.parquet."
     );
-    drawn.push(write_figure(dir, CAMPAIGN_FIGURES[4], sens, &SensitivityFigure(f))?);
+    drawn.push(write_figure(dir, CAMPAIGN_FIGURES[4], caption(&sens), &SensitivityFigure(f))?);
     let panels = top_panels(f)?;
     if !panels.is_empty() {
-        let top = "The strongest parameters against the metric each affects most, both controllers.";
-        drawn.push(write_figure(dir, CAMPAIGN_FIGURES[5], top.into(), &TopFigure { f, panels })?);
+        let top = caption("The strongest parameters against the metric each affects most, both controllers.");
+        drawn.push(write_figure(dir, CAMPAIGN_FIGURES[5], top, &TopFigure { f, panels })?);
     }
     Ok(drawn)
 }

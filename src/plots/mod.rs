@@ -112,14 +112,26 @@ pub(crate) fn line_panel<DB: DrawingBackend>(
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
         }
     }
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
+}
+
+/// The legend of a chart's labelled series, on a translucent white box, at `pos`.
+pub(crate) fn legend<'a, DB, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    pos: SeriesLabelPosition,
+) -> DrawResult<(), DB>
+where
+    DB: DrawingBackend + 'a,
+    X: plotters::coord::ranged1d::Ranged,
+    Y: plotters::coord::ranged1d::Ranged,
+{
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(pos)
         .label_font(("sans-serif", 18))
-        .background_style(WHITE.mix(0.85))
+        .background_style(WHITE.mix(0.88))
         .border_style(BLACK)
-        .draw()?;
-    Ok(())
+        .draw()
 }
 
 /// A figure that draws on any backend, so that its PNG and its SVG are one drawing.

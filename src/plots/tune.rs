@@ -5,7 +5,7 @@
 //! Both are drawn from the first rung, where every flown candidate has flown the same
 //! scenarios (with successive halving, later rungs hold only the survivors).
 
-use super::{DrawResult, Drawn, Figure, colour, write_figure};
+use super::{DrawResult, Drawn, Figure, colour, legend, write_figure};
 use crate::control::{AftGains, ControllerKind, PdHinfGains};
 use crate::sink::{OutputDir, OutputError};
 use crate::tune::{Entry, TuneOutcome};
@@ -274,13 +274,7 @@ impl Figure for Parallel<'_> {
             Text::new(fmt(lo), (x + 0.02, -0.025), font.clone()),
             Text::new("+inf".to_string(), (x + 0.02, inf_y), font),
         ])?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .label_font(("sans-serif", 18))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
         colour_bar(&bar, lo, hi)
     }
 }
@@ -373,13 +367,7 @@ impl Figure for Pareto<'_> {
                 drawn.label(label).legend(|(x, y)| Circle::new((x + 12, y), 9, BLACK.stroke_width(3)));
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 18))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())
     }
 }

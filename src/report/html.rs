@@ -7,18 +7,19 @@
 
 use crate::plots::Drawn;
 use crate::sink::{OutputDir, OutputError};
-use base64::Engine as _;
 use polars::prelude::*;
 use std::fmt::Write as _;
+use std::io::Write;
+use std::path::Path;
 
 /// The inline style sheet: readable tables, figures at full column width, print-friendly.
 const STYLE: &str = "body{font-family:'DejaVu Sans',Verdana,sans-serif;max-width:1250px;margin:2em auto;padding:0 1em;color:#222;line-height:1.4}\
 h1{font-size:1.6em;margin-bottom:.2em}h2{font-size:1.25em;border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.8em}\
 table{border-collapse:collapse;margin:.6em 0;font-size:.88em}th,td{border:1px solid #ccc;padding:.25em .55em;text-align:left}\
-th{background:#f2f2f2}td.n{text-align:right;font-variant-numeric:tabular-nums}\
+th{background:#f2f2f2}td.n{text-align:right;white-space:nowrap;font-variant-numeric:tabular-nums}\
 .pass{color:#0a6e2c;font-weight:bold}.fail{color:#b00020;font-weight:bold}\
 figure{margin:1.2em 0}figure img{width:100%;height:auto;border:1px solid #ddd}figcaption{font-size:.9em;color:#444}\
-pre{background:#f7f7f7;padding:.6em;overflow-x:auto;font-size:.85em}code{font-size:.95em}.aft{color:#0072b2}.pd{color:#d55e00}";
+pre{background:#f7f7f7;padding:.6em;overflow-x:auto;font-size:.85em}code{font-size:.95em}.aft{color:#0072b2}.pd{color:#d55e00}.scroll{overflow-x:auto;max-width:100%}";
 
 /// The page's Content-Security-Policy: nothing may load but inline images and the inline
 /// style sheet, and no script may run, so a browser enforces what the report promises.
@@ -40,16 +41,23 @@ pub fn escape(text: &str) -> String {
     out
 }
 
-/// A page under construction: a title, a table of what was run, then sections.
+/// A page under construction: a title, a table of what was run, then the body, whose
+/// figures are read and base64-encoded only as the page is written, one at a time, so
+/// that memory does not hold the page.
 pub struct Page {
     title: String,
     meta: Vec<(String, String)>,
-    body: String,
+    body: Vec<Block>,
+}
+
+enum Block {
+    Html(String),
+    Figure(Drawn),
 }
 
 impl Page {
     pub fn new(title: &str) -> Self {
-        Self { title: title.to_string(), meta: Vec::new(), body: String::new() }
+        Self { title: title.to_string(), meta: Vec::new(), body: Vec::new() }
     }
 
     /// One row of the "what was run" table.
@@ -58,73 +66,97 @@ impl Page {
         self
     }
 
+    /// HTML the caller built (already escaped).
+    pub fn raw(&mut self, html: &str) -> &mut Self {
+        match self.body.last_mut() {
+            Some(Block::Html(last)) => last.push_str(html),
+            _ => self.body.push(Block::Html(html.to_string())),
+        }
+        self
+    }
+
     /// A section heading.
     pub fn heading(&mut self, text: &str) -> &mut Self {
-        let _ = writeln!(self.body, "<h2>{}</h2>", escape(text));
-        self
+        self.raw(&format!("<h2>{}</h2>\n", escape(text)))
     }
 
     /// A paragraph of plain text.
     pub fn paragraph(&mut self, text: &str) -> &mut Self {
-        let _ = writeln!(self.body, "<p>{}</p>", escape(text));
-        self
-    }
-
-    /// HTML the caller built (already escaped).
-    pub fn raw(&mut self, html: &str) -> &mut Self {
-        self.body.push_str(html);
-        self
+        self.raw(&format!("<p>{}</p>\n", escape(text)))
     }
 
     /// Preformatted text (a printed table).
     pub fn pre(&mut self, text: &str) -> &mut Self {
-        let _ = writeln!(self.body, "<pre>{}</pre>", escape(text));
-        self
+        self.raw(&format!("<pre>{}</pre>\n", escape(text)))
     }
 
     /// The text prox-mc prints, with its Markdown pipe tables as HTML tables and every
     /// other line as a paragraph.
     pub fn markdown(&mut self, md: &str) -> &mut Self {
-        self.body.push_str(&markdown(md));
+        self.raw(&markdown(md))
+    }
+
+    /// Figures, each inlined from `<stem>.png` in the output directory with its caption
+    /// when the page is written.
+    pub fn figures(&mut self, drawn: &[Drawn]) -> &mut Self {
+        self.body.extend(drawn.iter().cloned().map(Block::Figure));
         self
     }
 
-    /// Each figure's PNG inlined, with its caption.
-    pub fn figures(&mut self, dir: &OutputDir, drawn: &[Drawn]) -> Result<&mut Self, OutputError> {
-        for d in drawn {
-            let path = dir.path().join(format!("{}.png", d.stem));
-            let bytes = std::fs::read(&path).map_err(|source| OutputError::Io { path, source })?;
-            let data = base64::engine::general_purpose::STANDARD.encode(bytes);
-            let _ = writeln!(
-                self.body,
-                "<figure id=\"{stem}\"><img alt=\"{alt}\" src=\"data:image/png;base64,{data}\"><figcaption><b>{stem}</b> (.png, .svg): {alt}</figcaption></figure>",
-                stem = escape(&d.stem),
-                alt = escape(&d.caption)
-            );
-        }
-        Ok(self)
-    }
-
-    /// The whole document.
-    pub fn render(&self) -> String {
-        let mut out = String::new();
-        let _ = write!(
-            out,
+    /// Write the whole document to `out`, reading the figures from `dir`.
+    fn write_to(&self, dir: &Path, out: &mut impl Write) -> Result<(), OutputError> {
+        let io = |path: &Path| {
+            let path = path.to_path_buf();
+            move |source| OutputError::Io { path: path.clone(), source }
+        };
+        let page = dir.join(REPORT);
+        let mut head = format!(
             "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<meta http-equiv=\"Content-Security-Policy\" content=\"{CSP}\">\n<title>{t}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n<h1>{t}</h1>\n<table class=\"meta\">\n",
             t = escape(&self.title)
         );
         for (k, v) in &self.meta {
-            let _ = writeln!(out, "<tr><th>{}</th><td>{}</td></tr>", escape(k), escape(v));
+            let _ = writeln!(head, "<tr><th>{}</th><td>{}</td></tr>", escape(k), escape(v));
         }
-        out.push_str("</table>\n");
-        out.push_str(&self.body);
-        out.push_str("</body>\n</html>\n");
-        out
+        head.push_str("</table>\n");
+        out.write_all(head.as_bytes()).map_err(io(&page))?;
+        for block in &self.body {
+            match block {
+                Block::Html(html) => out.write_all(html.as_bytes()).map_err(io(&page))?,
+                Block::Figure(d) => {
+                    let (stem, alt) = (escape(&d.stem), escape(&d.caption));
+                    let open = format!("<figure id=\"{stem}\"><img alt=\"{alt}\" src=\"data:image/png;base64,");
+                    out.write_all(open.as_bytes()).map_err(io(&page))?;
+                    let png = dir.join(format!("{}.png", d.stem));
+                    let mut file = std::fs::File::open(&png).map_err(io(&png))?;
+                    {
+                        let mut enc =
+                            base64::write::EncoderWriter::new(&mut *out, &base64::engine::general_purpose::STANDARD);
+                        std::io::copy(&mut file, &mut enc).map_err(io(&png))?;
+                        enc.finish().map_err(io(&page))?;
+                    }
+                    let close = format!("\"><figcaption><b>{stem}</b> (.png, .svg): {alt}</figcaption></figure>\n");
+                    out.write_all(close.as_bytes()).map_err(io(&page))?;
+                }
+            }
+        }
+        out.write_all(b"</body>\n</html>\n").map_err(io(&page))
     }
 
-    /// Write it as report.html in `dir`, atomically.
+    /// The whole document as a string (its figures read from `dir`).
+    pub fn render(&self, dir: &Path) -> Result<String, OutputError> {
+        let mut out = Vec::new();
+        self.write_to(dir, &mut out)?;
+        Ok(String::from_utf8(out).expect("the page is UTF-8"))
+    }
+
+    /// Write it as report.html in `dir`, atomically, streaming the figures.
     pub fn write(&self, dir: &OutputDir) -> Result<(), OutputError> {
-        dir.write_text(REPORT, &self.render()).map(drop)
+        dir.write_atomic(REPORT, |file| {
+            let mut out = std::io::BufWriter::with_capacity(1 << 16, file);
+            self.write_to(dir.path(), &mut out)?;
+            out.flush().map_err(|source| OutputError::Io { path: dir.path().join(REPORT), source })
+        })
+        .map(drop)
     }
 }
 
@@ -141,7 +173,7 @@ pub fn markdown(md: &str) -> String {
     };
     while let Some(line) = lines.next() {
         if line.trim_start().starts_with('|') {
-            out.push_str("<table>\n<tr>");
+            out.push_str("<div class=\"scroll\"><table>\n<tr>");
             for c in cells(line) {
                 let _ = write!(out, "<th>{}</th>", escape(&c));
             }
@@ -156,7 +188,7 @@ pub fn markdown(md: &str) -> String {
                 }
                 out.push_str("</tr>\n");
             }
-            out.push_str("</table>\n");
+            out.push_str("</table></div>\n");
         } else if !line.trim().is_empty() {
             let _ = writeln!(out, "<p>{}</p>", escape(line));
         }
@@ -176,12 +208,12 @@ fn verdict_class(cell: &str) -> &'static str {
 /// Whether a cell reads as a number (right-aligned), e.g. `0.52`, `5.00e-3`, `92.2% [90.4, 93.7]`, `inf`.
 fn numeric(cell: &str) -> bool {
     let head = cell.split([' ', '%']).next().unwrap_or("");
-    head.parse::<f64>().is_ok() || matches!(head, "never" | "-")
+    head.parse::<f64>().is_ok() || matches!(head, "never" | "-" | "not" | "diverged")
 }
 
 /// A data frame as an HTML table (numbers to 6 significant figures, nulls as "-").
 pub fn frame_table(df: &DataFrame) -> String {
-    let mut out = String::from("<table>\n<tr>");
+    let mut out = String::from("<div class=\"scroll\"><table>\n<tr>");
     for c in df.columns() {
         let _ = write!(out, "<th>{}</th>", escape(c.name()));
     }
@@ -194,7 +226,7 @@ pub fn frame_table(df: &DataFrame) -> String {
         }
         out.push_str("</tr>\n");
     }
-    out.push_str("</table>\n");
+    out.push_str("</table></div>\n");
     out
 }
 
@@ -230,7 +262,7 @@ mod tests {
         assert_eq!(escape("<a href=\"x\">&'"), "&lt;a href=&quot;x&quot;&gt;&amp;&#39;");
         let mut p = Page::new("a < b");
         p.meta("file", "<script>").paragraph("x & y");
-        let html = p.render();
+        let html = p.render(Path::new(".")).unwrap();
         assert!(!html.contains("<script>"));
         assert!(html.contains("&lt;script&gt;") && html.contains("x &amp; y") && html.contains("a &lt; b"));
     }
@@ -239,7 +271,7 @@ mod tests {
     fn pipe_tables_become_tables_and_verdicts_are_coloured() {
         let md = "intro line\n| a | b |\n|---|---:|\n| 1 | PASS |\n| 2 | FAIL |\n\nafter";
         let html = markdown(md);
-        assert_eq!(html.matches("<table>").count(), 1);
+        assert_eq!(html.matches("<div class=\"scroll\"><table>").count(), 1);
         assert!(html.contains("<th>a</th><th>b</th>"));
         assert!(html.contains("<td class=\"n\">1</td><td class=\"pass\">PASS</td>"));
         assert!(html.contains("<td class=\"fail\">FAIL</td>"));

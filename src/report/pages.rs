@@ -35,17 +35,12 @@ fn start(title: &str, ran: &Ran) -> Page {
     p
 }
 
-fn figures(p: &mut Page, dir: &OutputDir, ran: &Ran, drawn: &[Drawn]) -> Result<(), OutputError> {
+fn figures(p: &mut Page, ran: &Ran, drawn: &[Drawn]) {
     p.heading("Figures");
     match ran.no_figures {
-        Some(why) => {
-            p.paragraph(why);
-        }
-        None => {
-            p.figures(dir, drawn)?;
-        }
-    }
-    Ok(())
+        Some(why) => p.paragraph(why),
+        None => p.figures(drawn),
+    };
 }
 
 /// The verdicts as a table, PASS/FAIL coloured.
@@ -79,7 +74,7 @@ fn verdicts_html(verdicts: &[Verdict]) -> String {
 pub fn sim(dir: &OutputDir, ran: &Ran, name: &str, table_md: &str, drawn: &[Drawn]) -> Result<(), OutputError> {
     let mut p = start(&format!("prox-mc sim: {name}"), ran);
     p.heading("Comparison with the paper").markdown(table_md);
-    figures(&mut p, dir, ran, drawn)?;
+    figures(&mut p, ran, drawn);
     p.write(dir)
 }
 
@@ -137,7 +132,7 @@ pub fn campaign(dir: &OutputDir, ran: &Ran, r: &CampaignReport, drawn: &[Drawn])
         s.noise_level()
     ))
     .raw(&t);
-    figures(&mut p, dir, ran, drawn)?;
+    figures(&mut p, ran, drawn);
     p.raw(&format!("<details><summary>summary.parquet in full</summary>\n{}</details>\n", frame_table(r.summary)));
     p.write(dir)
 }
@@ -146,6 +141,6 @@ pub fn campaign(dir: &OutputDir, ran: &Ran, r: &CampaignReport, drawn: &[Drawn])
 pub fn tune(dir: &OutputDir, ran: &Ran, name: &str, outcome_md: &str, drawn: &[Drawn]) -> Result<(), OutputError> {
     let mut p = start(&format!("prox-mc tune: {name}"), ran);
     p.heading("Ranking").markdown(outcome_md);
-    figures(&mut p, dir, ran, drawn)?;
+    figures(&mut p, ran, drawn);
     p.write(dir)
 }
