@@ -574,12 +574,26 @@ pub fn finish_outputs(
             ("description", campaign.description.clone().unwrap_or_default()),
             (
                 "runs",
-                format!("{} to {} of {}, each flown by {}", runs.start, runs.end, campaign.runs, names.join(" and ")),
+                format!(
+                    "{}..{} ({} of {}), each flown by {}",
+                    runs.start,
+                    runs.end,
+                    runs.end - runs.start,
+                    campaign.runs,
+                    names.join(" and ")
+                ),
             ),
             ("campaign hash", campaign_hash(campaign)),
             ("threads", rayon::current_num_threads().to_string()),
-            ("flight wall time", extra["wall_s"].as_f64().map_or("-".into(), |w| format!("{w:.2} s"))),
-        ],
+        ]
+        .into_iter()
+        // a merge flies nothing: its own time is the wall time above
+        .chain(
+            extra["runs_per_s"]
+                .as_f64()
+                .map(|_| ("flight wall time", format!("{:.2} s", extra["wall_s"].as_f64().unwrap_or_default()))),
+        )
+        .collect(),
         no_figures: optional.no_plots.then_some("Figures were not drawn (--no-plots)."),
     };
     let report = crate::report::pages::CampaignReport {

@@ -22,7 +22,8 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Fly a campaign file's nominal scenario with every listed controller; print the
-    /// paper's Table 2/3 comparison and write runs.parquet and trace.parquet.
+    /// paper's Table 2/3 comparison and write runs.parquet, trace.parquet, the figures
+    /// (fig_*.png and .svg) and report.html.
     #[command(after_help = EXIT_CODES)]
     Sim {
         /// campaign file (YAML)
@@ -38,8 +39,9 @@ enum Command {
         no_plots: bool,
     },
     /// Run a Monte Carlo campaign: fly every sampled scenario with every controller and
-    /// write runs.parquet, summary.parquet, paired.parquet, manifest.json and, with
-    /// thresholds, thresholds.json and junit.xml.
+    /// write runs.parquet, summary.parquet, paired.parquet, sensitivity.parquet,
+    /// manifest.json, the figures, report.html and, with thresholds, thresholds.json and
+    /// junit.xml.
     #[command(after_help = EXIT_CODES)]
     Run {
         #[command(flatten)]
@@ -88,8 +90,8 @@ enum Command {
     },
     /// Tune one controller's gains: fly every candidate of a grid, random or
     /// Latin-hypercube search on the same scenarios (optionally with successive halving)
-    /// and write tune.parquet, tune_runs.parquet, best.yaml and manifest.json. Exit code 1
-    /// when no candidate is feasible.
+    /// and write tune.parquet, tune_runs.parquet, best.yaml, manifest.json, the figures
+    /// and report.html. Exit code 1 when no candidate is feasible.
     #[command(after_help = EXIT_CODES)]
     Tune(RunArgs),
     /// Re-fly one run of a campaign from its keyed streams: print its metrics (equal to

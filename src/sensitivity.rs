@@ -15,7 +15,7 @@
 //! are read from runs.parquet one column at a time. So that memory does not grow with the
 //! campaign, a campaign of more than [`MAX_RUNS`] runs is represented by its first
 //! `MAX_RUNS` runs: the runs are independent draws, so these are a uniform random sample
-//! (the standard error of a correlation is then below 0.007), and `n` in
+//! (the standard error of a correlation is then about 0.007), and `n` in
 //! sensitivity.parquet and the figure titles say how many were used. summary.parquet
 //! stays exact over every run.
 
@@ -159,13 +159,18 @@ impl CampaignData {
     /// Read the key metrics of a runs.parquet flown with `controllers` (rows in (run,
     /// controller) order, as `sink::RunsWriter` writes them; checked).
     pub fn read(path: &Path, controllers: &[ControllerKind]) -> Result<Self, OutputError> {
+        Self::read_first(path, controllers, MAX_RUNS)
+    }
+
+    /// [`CampaignData::read`] of the first `max_runs` runs.
+    pub fn read_first(path: &Path, controllers: &[ControllerKind], max_runs: usize) -> Result<Self, OutputError> {
         let nc = controllers.len();
         let rows = crate::sink::row_count(path)?;
         let bad = |why: String| OutputError::Io { path: path.to_path_buf(), source: std::io::Error::other(why) };
         if nc == 0 || !rows.is_multiple_of(nc) {
             return Err(bad(format!("{rows} rows is not a whole number of runs of {nc} controllers")));
         }
-        let (total, n) = (rows / nc, (rows / nc).min(MAX_RUNS));
+        let (total, n) = (rows / nc, (rows / nc).min(max_runs));
         let head = read_columns(path, &["controller", "status"], n * nc)?;
         let column = |name: &str| head.column(name).and_then(|s| s.str().cloned()).map_err(parquet_err(path));
         for (i, name) in column("controller")?.iter().enumerate() {

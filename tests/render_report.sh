@@ -25,7 +25,7 @@ if [[ -z "$chromium" ]]; then
     echo "chromium is not installed (apt-get install chromium)" >&2
     exit 2
 fi
-if grep -qiE '<script|https?://|src="[^d]|href=' "$report"; then
+if grep -qiP '<script|\bsrc="(?!data:)|\bhref=|url\(' "$report"; then
     echo "$report is not self-contained: it has a script or an external reference" >&2
     exit 1
 fi

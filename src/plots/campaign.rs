@@ -251,21 +251,32 @@ impl Figure for PairedFigure<'_> {
             let map =
                 |x: f64| -> f64 { if self.settle { if x.is_nan() { never } else { x } } else { x.max(1e-12).log10() } };
             let both: Vec<usize> = (0..d.n).filter(|&r| d.completed[ia][r] && d.completed[ip][r]).collect();
-            let (stride, note) = thinning(both.len());
-            let pts: Vec<(f64, f64)> =
-                both.iter().step_by(stride).map(|&r| (map(d.values[ip][k][r]), map(d.values[ia][k][r]))).collect();
-            // who is better, over every compared run (not only the drawn ones)
-            let (mut aft, mut pd) = (0usize, 0usize);
+            // who is better, on the raw values with no value as +inf, as paired.parquet's
+            // aft_better_fraction counts: 0 AFT, 1 PD-H-infinity, 2 a tie
+            let raw = |c: usize, r: usize| {
+                let v = d.values[c][k][r];
+                if v.is_nan() { f64::INFINITY } else { v }
+            };
+            let class = |r: usize| match raw(ia, r).total_cmp(&raw(ip, r)) {
+                std::cmp::Ordering::Less => 0,
+                std::cmp::Ordering::Greater => 1,
+                std::cmp::Ordering::Equal => 2,
+            };
+            let mut counts = [0usize; 3];
             for &r in &both {
-                let (a, p) = (map(d.values[ia][k][r]), map(d.values[ip][k][r]));
-                aft += usize::from(a < p);
-                pd += usize::from(p < a);
+                counts[class(r)] += 1;
             }
-            let ties = both.len() - aft - pd;
+            let [aft, pd, ties] = counts;
+            let (stride, note) = thinning(both.len());
+            let pts: Vec<((f64, f64), usize)> = both
+                .iter()
+                .step_by(stride)
+                .map(|&r| ((map(d.values[ip][k][r]), map(d.values[ia][k][r])), class(r)))
+                .collect();
             let (lo, hi) = if self.settle {
                 (0.0, f.horizon_s * 1.12)
             } else {
-                finite_range(pts.iter().flat_map(|(x, y)| [*x, *y]))
+                finite_range(pts.iter().flat_map(|((x, y), _)| [*x, *y]))
             };
             let unit = UNITS[i];
             let title = format!("{metric}: same scenario, PD-H∞ against AFT{note}");
@@ -292,11 +303,9 @@ impl Figure for PairedFigure<'_> {
                 (TIE, format!("tie: {:.1}%", pct(ties, both.len()))),
             ];
             for (g, (col, label)) in groups.into_iter().enumerate() {
-                let sel = pts
-                    .iter()
-                    .filter(move |(x, y)| (y < x, x < y) == [(true, false), (false, true), (false, false)][g]);
+                let sel = pts.iter().filter(move |(_, c)| *c == g);
                 chart
-                    .draw_series(sel.map(|p| Circle::new(*p, 3, col.mix(0.55).filled())))?
+                    .draw_series(sel.map(|(p, _)| Circle::new(*p, 3, col.mix(0.55).filled())))?
                     .label(label)
                     .legend(move |(x, y)| Circle::new((x + 12, y), 5, col.filled()));
             }
@@ -416,14 +425,21 @@ impl Figure for SensitivityFigure<'_> {
             root.draw(&Text::new(label, (10, y0 + ch / 2 - 9), ("sans-serif", 16).into_font()))?;
             for (j, rho) in row.rho.iter().enumerate() {
                 let x0 = left + j as i32 * cw;
-                let fill = rho.map_or(WHITE, rho_colour);
+                // a correlation indistinguishable from 0 is drawn pale, with grey text;
+                // otherwise the ink follows the fill's luminance
+                let fill = match rho {
+                    Some(v) if v.abs() < noise => rho_colour(v * 0.3),
+                    Some(v) => rho_colour(*v),
+                    None => WHITE,
+                };
                 root.draw(&Rectangle::new([(x0, y0), (x0 + cw, y0 + ch)], fill.filled()))?;
                 root.draw(&Rectangle::new([(x0, y0), (x0 + cw, y0 + ch)], RGBColor(200, 200, 200)))?;
+                let luminance = 0.2126 * f64::from(fill.0) + 0.7152 * f64::from(fill.1) + 0.0722 * f64::from(fill.2);
                 let (text, ink) = match rho {
-                    Some(v) if v.abs() < noise => (format!("{v:.2}"), RGBColor(150, 150, 150)),
-                    Some(v) if v.abs() > 0.6 => (format!("{v:.2}"), WHITE),
+                    Some(v) if v.abs() < noise => (format!("{v:.2}"), RGBColor(120, 120, 120)),
+                    Some(v) if luminance < 140.0 => (format!("{v:.2}"), WHITE),
                     Some(v) => (format!("{v:.2}"), BLACK),
-                    None => ("-".into(), RGBColor(150, 150, 150)),
+                    None => ("-".into(), RGBColor(120, 120, 120)),
                 };
                 root.draw(&Text::new(
                     text,
@@ -438,7 +454,7 @@ impl Figure for SensitivityFigure<'_> {
             root.draw(&PathElement::new(vec![(x, top - 130), (x, top + rows as i32 * ch)], BLACK.stroke_width(3)))?;
         }
         let foot = format!(
-            "rho > 0: a larger parameter gives a larger (worse) metric. Unsettled and failed runs rank worst. Grey: |rho| < {noise:.3}, not distinguishable from 0 at 5%. * derived parameter. Full table: sensitivity.parquet."
+            "rho > 0: a larger parameter gives a larger (worse) metric; unsettled and failed runs rank worst. Pale: |rho| < {noise:.3}, not distinguishable from 0 at 5% (per cell: of many cells, about 5% pass by chance). * derived."
         );
         root.draw(&Text::new(foot, (10, h - bottom + 20), ("sans-serif", 16).into_font()))?;
         Ok(())

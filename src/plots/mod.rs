@@ -168,11 +168,14 @@ pub(crate) fn write_figure(
     };
     let png_name = format!("{stem}.png");
     let tmp = dir.path().join(format!(".{stem}.tmp.png")); // the backend picks the format by extension
-    {
+    let drawn = {
         let root = BitMapBackend::new(&tmp, FIGURE_PX).into_drawing_area();
-        figure.draw(&root).and_then(|()| root.present()).map_err(|x| failed(&png_name, x.to_string()))?;
+        figure.draw(&root).and_then(|()| root.present()).map_err(|x| failed(&png_name, x.to_string()))
+    };
+    if let Err(e) = drawn.and_then(|()| finish_tmp(&tmp, &dir.path().join(&png_name))) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
     }
-    finish_tmp(&tmp, &dir.path().join(&png_name))?;
     let svg_name = format!("{stem}.svg");
     let mut text = String::new();
     {
@@ -183,11 +186,13 @@ pub(crate) fn write_figure(
     Ok(Drawn { stem: stem.to_string(), caption })
 }
 
-/// fsync `tmp` and rename it to `target` (the bitmap backend writes its own file).
+/// fsync `tmp`, rename it to `target` and fsync the directory (the bitmap backend writes
+/// its own file).
 fn finish_tmp(tmp: &Path, target: &Path) -> Result<(), OutputError> {
     let io = |source| OutputError::Io { path: target.to_path_buf(), source };
     std::fs::File::open(tmp).and_then(|f| f.sync_all()).map_err(io)?;
-    std::fs::rename(tmp, target).map_err(io)
+    std::fs::rename(tmp, target).map_err(io)?;
+    crate::sink::sync_dir(target.parent().unwrap_or(Path::new("."))).map_err(io)
 }
 
 #[cfg(test)]

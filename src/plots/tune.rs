@@ -6,11 +6,13 @@
 //! scenarios (with successive halving, later rungs hold only the survivors).
 
 use super::{DrawResult, Drawn, Figure, colour, legend, write_figure};
+use crate::config::tune::{GainSpace, Search, StatRef};
 use crate::control::{AftGains, ControllerKind, PdHinfGains};
 use crate::sink::{OutputDir, OutputError};
 use crate::tune::{Entry, TuneOutcome};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// The figure stems of `prox-mc tune` (each as .png and .svg).
 pub const TUNE_FIGURES: [&str; 2] = ["fig_tune_objective", "fig_tune_pareto"];
@@ -50,7 +52,7 @@ fn same(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * x.abs().max(y.abs()))
 }
 
-/// The first rung's entries, and which of them are the best candidate and the paper's gains.
+/// One rung's entries, and which of them are the best candidate and the paper's gains.
 struct Rung<'a> {
     entries: Vec<&'a Entry>,
     best: Option<u32>,
@@ -59,11 +61,12 @@ struct Rung<'a> {
 }
 
 impl<'a> Rung<'a> {
-    fn of(o: &'a TuneOutcome) -> Self {
-        let entries: Vec<&Entry> = o.entries.iter().filter(|e| e.rung == 0).collect();
+    /// Rung `k` (0 the first; with halving, the last holds the survivors).
+    fn of(o: &'a TuneOutcome, k: usize) -> Self {
+        let entries: Vec<&Entry> = o.entries.iter().filter(|e| e.rung as usize == k).collect();
         let paper = paper_values(o);
         let paper = entries.iter().map(|e| e.candidate).find(|&c| same(&o.candidates[c as usize].values, &paper));
-        Self { entries, best: o.best().map(|b| b.candidate), paper, scenarios: o.rungs.first().map_or(0, |r| r.0) }
+        Self { entries, best: o.best().map(|b| b.candidate), paper, scenarios: o.rungs.get(k).map_or(0, |r| r.0) }
     }
 
     /// The finite objectives' range.
@@ -115,26 +118,42 @@ impl Figure for Heatmap<'_> {
         let (lo, hi) = r.objective_range();
         let (gx, gy) = (&o.tune.space[0].0, &o.tune.space[1].0);
         let (plot, bar) = root.split_horizontally(root.dim_in_pixel().0 - 180);
-        let title = format!(
+        let (nx, ny) = (self.xs.len() as i32, self.ys.len() as i32);
+        // a candidate off the grid (the base gains, with `include_base`) is stated, not drawn
+        let off_grid: Vec<String> = r
+            .entries
+            .iter()
+            .filter(|e| self.cell(&o.candidates[e.candidate as usize].values).is_none())
+            .map(|e| {
+                let c = &o.candidates[e.candidate as usize];
+                let what = if r.paper == Some(e.candidate) { "paper gains" } else { "base gains" };
+                format!("{what} {}: objective {}", gains_text(o, &c.values), fmt(e.score.objective))
+            })
+            .collect();
+        let mut title = format!(
             "{} objective over {gx} and {gy} ({} scenarios per candidate; lower is better)",
             o.tune.controller.label(),
             r.scenarios
         );
-        let (nx, ny) = (self.xs.len(), self.ys.len());
+        if !off_grid.is_empty() {
+            title += &format!("; off the grid: {}", off_grid.join(", "));
+        }
         let mut chart = ChartBuilder::on(&plot)
-            .caption(title, ("sans-serif", 24))
+            .caption(title, ("sans-serif", 22))
             .margin(20)
             .x_label_area_size(60)
             .y_label_area_size(100)
-            .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)?;
-        let (xs, ys) = (self.xs.clone(), self.ys.clone());
-        let xl = move |v: &f64| xs.get(*v as usize).map(|x| fmt(*x)).unwrap_or_default();
-        let yl = move |v: &f64| ys.get(*v as usize).map(|y| fmt(*y)).unwrap_or_default();
+            .build_cartesian_2d((0..nx - 1).into_segmented(), (0..ny - 1).into_segmented())?; // a..b holds b
+        let label = |axis: &[f64], v: &SegmentValue<i32>| match v {
+            SegmentValue::CenterOf(i) => axis.get(*i as usize).map(|x| fmt(*x)).unwrap_or_default(),
+            _ => String::new(),
+        };
+        let (xl, yl) = (|v: &SegmentValue<i32>| label(&self.xs, v), |v: &SegmentValue<i32>| label(&self.ys, v));
         chart
             .configure_mesh()
             .disable_mesh()
-            .x_labels(nx + 1)
-            .y_labels(ny + 1)
+            .x_labels(self.xs.len() + 1)
+            .y_labels(self.ys.len() + 1)
             .x_label_formatter(&xl)
             .y_label_formatter(&yl)
             .x_desc(gx.as_str())
@@ -142,34 +161,64 @@ impl Figure for Heatmap<'_> {
             .label_style(("sans-serif", 18))
             .axis_desc_style(("sans-serif", 22))
             .draw()?;
-        for e in &r.entries {
-            let v = &o.candidates[e.candidate as usize].values;
-            let i = self.xs.iter().position(|x| *x == v[0]).unwrap_or(0) as f64;
-            let j = self.ys.iter().position(|y| *y == v[1]).unwrap_or(0) as f64;
-            let ok = e.score.objective.is_finite() && e.score.feasible();
-            let fill = if ok { viridis((e.score.objective - lo) / (hi - lo)) } else { RGBColor(200, 200, 200) };
-            chart.draw_series([Rectangle::new([(i, j), (i + 1.0, j + 1.0)], fill.filled())])?;
-            let text = if ok { fmt(e.score.objective) } else { "infeasible".into() };
-            let ink = if ok && (e.score.objective - lo) / (hi - lo) > 0.6 { BLACK } else { WHITE };
-            let ink = if ok { ink } else { BLACK };
-            chart.draw_series([Text::new(text, (i + 0.3, j + 0.55), ("sans-serif", 20).into_font().color(&ink))])?;
-            let mark = |label: &str, dy: f64| {
-                Text::new(label.to_string(), (i + 0.3, j + dy), ("sans-serif", 18).into_font().color(&ink))
-            };
-            if r.paper == Some(e.candidate) {
-                chart.draw_series([Rectangle::new(
-                    [(i + 0.03, j + 0.03), (i + 0.97, j + 0.97)],
-                    BLACK.stroke_width(3),
-                )])?;
-                chart.draw_series([mark("paper gains", 0.35)])?;
-            }
-            if r.best == Some(e.candidate) {
-                chart.draw_series([Rectangle::new([(i, j), (i + 1.0, j + 1.0)], WHITE.stroke_width(5))])?;
-                chart.draw_series([mark("best", 0.8)])?;
+        let centre = Pos::new(HPos::Center, VPos::Center);
+        for (i, x) in self.xs.iter().enumerate() {
+            for (j, y) in self.ys.iter().enumerate() {
+                let (i, j) = (i as i32, j as i32);
+                let point = [*x, *y];
+                let entry = r.entries.iter().find(|e| same(&o.candidates[e.candidate as usize].values, &point));
+                let skipped = o.candidates.iter().any(|c| c.skipped.is_some() && same(&c.values, &point));
+                let ok = entry.is_some_and(|e| e.score.objective.is_finite() && e.score.feasible());
+                let t = entry.map_or(0.0, |e| (e.score.objective - lo) / (hi - lo));
+                let fill = if ok { viridis(t) } else { RGBColor(200, 200, 200) };
+                let corners = [
+                    (SegmentValue::Exact(i), SegmentValue::Exact(j)),
+                    (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1)),
+                ];
+                chart.draw_series([Rectangle::new(corners.clone(), fill.filled())])?;
+                let text = match entry {
+                    Some(e) if ok => fmt(e.score.objective),
+                    Some(e) if !e.score.feasible() => "infeasible".into(),
+                    Some(_) => "+inf".into(),
+                    None if skipped => "skipped".into(),
+                    None => "not flown".into(),
+                };
+                let ink = if ok && t <= 0.6 { WHITE } else { BLACK };
+                let at = (SegmentValue::CenterOf(i), SegmentValue::CenterOf(j));
+                let style = ("sans-serif", 20).into_font().color(&ink).pos(centre);
+                let mut lines = vec![text];
+                let id = entry.map(|e| e.candidate);
+                if id.is_some() && r.paper == id {
+                    lines.push("paper gains".into());
+                    chart.draw_series([Rectangle::new(corners.clone(), BLACK.stroke_width(4))])?;
+                }
+                if id.is_some() && r.best == id {
+                    lines.push("best".into());
+                    chart.draw_series([Rectangle::new(corners, WHITE.stroke_width(6))])?;
+                }
+                let first = -12 * (lines.len() as i32 - 1);
+                let texts = lines.into_iter().enumerate().map(|(k, l)| {
+                    EmptyElement::at(at.clone()) + Text::new(l, (0, first + 24 * k as i32), style.clone())
+                });
+                chart.draw_series(texts)?;
             }
         }
         colour_bar(&bar, lo, hi)
     }
+}
+
+impl Heatmap<'_> {
+    /// The grid cell of a point, if it is on the grid.
+    fn cell(&self, v: &[f64]) -> Option<(usize, usize)> {
+        let i = self.xs.iter().position(|x| same(&[*x], &v[..1]))?;
+        let j = self.ys.iter().position(|y| same(&[*y], &v[1..2]))?;
+        Some((i, j))
+    }
+}
+
+/// The searched gains of a candidate, e.g. `k2=300 alpha=0.6`.
+fn gains_text(o: &TuneOutcome, values: &[f64]) -> String {
+    o.tune.space.iter().zip(values).map(|((n, _), v)| format!("{n}={}", fmt(*v))).collect::<Vec<_>>().join(" ")
 }
 
 /// Parallel coordinates: one polyline per candidate across every searched gain and the
@@ -322,8 +371,8 @@ impl Figure for Pareto<'_> {
             .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
         chart
             .configure_mesh()
-            .x_desc(format!("{a} [{}]", stat_unit(&a.metric)))
-            .y_desc(format!("{b} [{}]", stat_unit(&b.metric)))
+            .x_desc(format!("{a} [{}]", stat_unit(a)))
+            .y_desc(format!("{b} [{}]", stat_unit(b)))
             .label_style(("sans-serif", 18))
             .axis_desc_style(("sans-serif", 22))
             .draw()?;
@@ -372,9 +421,15 @@ impl Figure for Pareto<'_> {
     }
 }
 
-/// The unit of a statistic of `metric` (a settled fraction is a fraction).
-fn stat_unit(metric: &str) -> &'static str {
-    match metric {
+/// The unit of a statistic: a settled fraction is a fraction, a count counts runs,
+/// anything else has its metric's unit.
+fn stat_unit(s: &StatRef) -> &'static str {
+    match s.stat.as_str() {
+        "settled_fraction" | "settled_lo95" | "settled_hi95" => return "-",
+        "count" | "ok_count" => return "runs",
+        _ => {}
+    }
+    match s.metric.as_str() {
         "force_impulse_ns" => "N s",
         "torque_impulse_nms" => "N m s",
         "force_peak_n" => "N",
@@ -387,31 +442,38 @@ fn stat_unit(metric: &str) -> &'static str {
     }
 }
 
-/// Whether the first rung's candidates over two gains form a full grid; its axes if so.
-fn grid_axes(o: &TuneOutcome, entries: &[&Entry]) -> Option<(Vec<f64>, Vec<f64>)> {
-    if o.tune.space.len() != 2 {
+/// The axes of a grid search over two listed gains (sorted), which the heatmap draws.
+fn grid_axes(o: &TuneOutcome) -> Option<(Vec<f64>, Vec<f64>)> {
+    let t = &o.tune;
+    if t.space.len() != 2 || !matches!(t.search, Search::Grid) {
         return None;
     }
-    let axis = |k: usize| {
-        let mut v: Vec<f64> = entries.iter().map(|e| o.candidates[e.candidate as usize].values[k]).collect();
-        v.sort_by(f64::total_cmp);
-        v.dedup();
-        v
+    let axis = |k: usize| match &t.space[k].1 {
+        GainSpace::Values(v) => {
+            let mut v = v.clone();
+            v.sort_by(f64::total_cmp);
+            Some(v)
+        }
+        _ => None,
     };
-    let (xs, ys) = (axis(0), axis(1));
-    (xs.len() * ys.len() == entries.len() && xs.len() <= 16 && ys.len() <= 16).then_some((xs, ys))
+    let (xs, ys) = (axis(0)?, axis(1)?);
+    (xs.len() <= 20 && ys.len() <= 20).then_some((xs, ys))
 }
 
 /// Draw the tune figures into `dir`: the objective, and the Pareto front when the search
 /// names Pareto statistics.
 pub fn tune_figures(dir: &OutputDir, o: &TuneOutcome) -> Result<Vec<Drawn>, OutputError> {
     let mut drawn = Vec::new();
-    let rung = Rung::of(o);
+    let rung = Rung::of(o, 0);
     if rung.entries.is_empty() {
         return Ok(drawn);
     }
-    let scope = "every flown candidate on the same first-rung scenarios; infeasible or +inf candidates grey";
-    match grid_axes(o, &rung.entries) {
+    let scope = if o.rungs.len() > 1 {
+        "the first rung of the halving search, where every flown candidate flew the same scenarios; infeasible or +inf candidates grey"
+    } else {
+        "every flown candidate, on the same scenarios; infeasible or +inf candidates grey"
+    };
+    match grid_axes(o) {
         Some((xs, ys)) => {
             let caption = format!(
                 "Objective over the two searched gains ({scope}); the paper's gains and the best candidate outlined."
@@ -429,10 +491,17 @@ pub fn tune_figures(dir: &OutputDir, o: &TuneOutcome) -> Result<Vec<Drawn>, Outp
         let used = o.tune.stats_used();
         let pos = |s| used.iter().position(|u| u == s);
         if let (Some(ia), Some(ib)) = (pos(a), pos(b)) {
+            // the final rung: the front that tune.parquet and the printed result give
+            let last = o.rungs.len() - 1;
+            let which = if last == 0 {
+                "every flown candidate".to_string()
+            } else {
+                format!("the {} survivors of the final rung", o.rungs[last].1)
+            };
             let caption = format!(
-                "Pareto front of {a} against {b} over the first rung's candidates, the paper's gains (triangle) and the best candidate by objective (ring) marked."
+                "Pareto front of {a} against {b} over {which}, the paper's gains (triangle) and the best candidate by objective (ring) marked."
             );
-            drawn.push(write_figure(dir, TUNE_FIGURES[1], caption, &Pareto { o, rung: Rung::of(o), ia, ib })?);
+            drawn.push(write_figure(dir, TUNE_FIGURES[1], caption, &Pareto { o, rung: Rung::of(o, last), ia, ib })?);
         }
     }
     Ok(drawn)

@@ -39,6 +39,7 @@ fn figures(p: &mut Page, ran: &Ran, drawn: &[Drawn]) {
     p.heading("Figures");
     match ran.no_figures {
         Some(why) => p.paragraph(why),
+        None if drawn.is_empty() => p.paragraph("Nothing to draw: nothing was flown."),
         None => p.figures(drawn),
     };
 }

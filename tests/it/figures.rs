@@ -202,12 +202,31 @@ fn sensitivity_matches_a_recomputation_from_runs_parquet() {
         rows.iter().map(|&i| v[i].unwrap_or(f64::INFINITY)).collect()
     };
     let aft_rows = rows_of("aft");
+    // the derived parameters from their definitions: norms of the drawn vectors, and the
+    // rotation angle between the two drawn attitudes
+    let vector = |name: &str, k: usize| -> Vec<Vec<f64>> {
+        (1..=k).map(|i| column(&format!("p_{name}_{i}"), &aft_rows)).collect()
+    };
+    let norm = |v: &[Vec<f64>], w: Option<&[Vec<f64>]>| -> Vec<f64> {
+        (0..aft_rows.len())
+            .map(|i| (0..3).map(|k| (v[k][i] - w.map_or(0.0, |w| w[k][i])).powi(2)).sum::<f64>().sqrt())
+            .collect()
+    };
     let param = |name: &str| -> Vec<f64> {
-        if name == "target_rate_norm_rad_s" {
-            let c: Vec<Vec<f64>> = (1..=3).map(|k| column(&format!("p_target_rate_rad_s_{k}"), &aft_rows)).collect();
-            (0..aft_rows.len()).map(|i| (c[0][i].powi(2) + c[1][i].powi(2) + c[2][i].powi(2)).sqrt()).collect()
-        } else {
-            column(name, &aft_rows)
+        match name {
+            "target_rate_norm_rad_s" => norm(&vector("target_rate_rad_s", 3), None),
+            "chaser_rate_norm_rad_s" => norm(&vector("chaser_rate_rad_s", 3), None),
+            "separation0_m" => norm(&vector("chaser_position_m", 3), Some(&vector("target_position_m", 3))),
+            "attitude_offset0_deg" => {
+                let (qc, qt) = (vector("chaser_attitude_q", 4), vector("target_attitude_q", 4));
+                (0..aft_rows.len())
+                    .map(|i| {
+                        let dot: f64 = (0..4).map(|k| qc[k][i] * qt[k][i]).sum();
+                        2.0 * dot.abs().min(1.0).acos().to_degrees()
+                    })
+                    .collect()
+            }
+            _ => column(name, &aft_rows),
         }
     };
     let (p, c, m, rho) =
@@ -215,9 +234,6 @@ fn sensitivity_matches_a_recomputation_from_runs_parquet() {
     let derived: Vec<Option<bool>> = sens.column("derived").unwrap().bool().unwrap().iter().collect();
     let mut checked = 0;
     for i in 0..sens.height() {
-        if derived[i] == Some(true) && p[i] != "target_rate_norm_rad_s" {
-            continue; // the other derived parameters are checked by their definitions in the unit tests
-        }
         let x = count_ranks(&param(&p[i]));
         let y = count_ranks(&column(&m[i], &rows_of(&c[i])));
         let expected = pearson(&x, &y);
@@ -292,5 +308,64 @@ fn tune_draws_parallel_coordinates_for_more_gains_and_no_pareto_without_one() {
     );
     assert!(!out.join("fig_tune_pareto.png").exists(), "no Pareto statistics, no Pareto figure");
     assert_report(&out, &["fig_tune_objective"], &["prox-mc tune"]);
+    drop(tmp);
+}
+
+/// The paired legends state paired.parquet's `aft_better_fraction` over `n_compared`.
+#[test]
+fn paired_legends_state_the_fractions_of_paired_parquet() {
+    let f = flown();
+    let paired = read_parquet(&f.out.join("paired.parquet"));
+    let (metric, frac) = (texts(&paired, "metric"), f64s(&paired, "aft_better_fraction"));
+    let compared = u64s(&paired, "n_compared");
+    for (svg, suffix) in [("fig_paired_settle.svg", "_settle_s"), ("fig_paired_peak.svg", "_steady_peak")] {
+        let text = read(&f.out.join(svg));
+        for e in prox_mc::sim::ERROR_NAMES {
+            let i = metric.iter().position(|m| *m == format!("{e}{suffix}")).unwrap();
+            let want = format!("AFT better: {:.1}% of {} pairs", 100.0 * frac[i].unwrap(), compared[i]);
+            assert!(text.contains(&want), "{svg} lacks {want:?}");
+        }
+    }
+}
+
+/// Above `MAX_RUNS` runs the figures and sensitivity use the first ones, and say so: read
+/// with a cap of 50 of the 60 runs, every correlation equals the one recomputed from the
+/// first 50 runs alone.
+#[test]
+fn a_run_cap_uses_the_first_runs_and_says_so() {
+    use prox_mc::control::ControllerKind::{Aft, PdHinf};
+    use prox_mc::sensitivity::{CampaignData, KEY_METRICS, Sensitivity, spearman};
+    let f = flown();
+    let path = f.out.join("runs.parquet");
+    let data = CampaignData::read_first(&path, &[Aft, PdHinf], 50).unwrap();
+    assert_eq!((data.n, data.total), (50, 60));
+    assert_eq!(data.scope(), " (the first 50 of 60 runs)");
+    let s = Sensitivity::compute(&path, &data).unwrap();
+    assert_eq!(s.n, 50);
+    let runs = read_parquet(&path);
+    let ctrl = texts(&runs, "controller");
+    let first = |c: &str, name: &str| -> Vec<f64> {
+        let v = f64s(&runs, name);
+        (0..runs.height()).filter(|&i| ctrl[i] == c).take(50).map(|i| v[i].unwrap_or(f64::INFINITY)).collect()
+    };
+    let row = s.rows.iter().find(|r| r.name == "p_chaser_mass_kg").expect("the chaser mass varies");
+    for (j, &(kind, k)) in s.columns.iter().enumerate() {
+        let want = spearman(&first("aft", "p_chaser_mass_kg"), &first(kind.name(), KEY_METRICS[k]));
+        match (row.rho[j], want) {
+            (Some(a), Some(b)) => assert!((a - b).abs() < 1e-12, "{} {}: {a} vs {b}", kind.name(), KEY_METRICS[k]),
+            (a, b) => assert_eq!(a, b),
+        }
+    }
+    // the full read has every run and no scope note
+    let all = CampaignData::read(&path, &[Aft, PdHinf]).unwrap();
+    assert_eq!((all.n, all.scope()), (60, String::new()));
+}
+
+/// A two-gain grid that does not hold the base gains (include_base adds them off the
+/// grid) is still a heatmap, and states the off-grid candidate.
+#[test]
+fn a_grid_without_the_base_gains_is_still_a_heatmap() {
+    let (tmp, out) = tune_in(&format!("search: grid\ngains:\n  k2: [150.0, 600.0]\n  alpha: [0.5, 0.7]\n{PARETO}"));
+    assert_svg(&out.join("fig_tune_objective.svg"), &["objective over k2 and alpha", "off the grid: paper gains"]);
     drop(tmp);
 }
