@@ -1,0 +1,96 @@
+//! Speed of the closed loop, from one right-hand side to a whole campaign.
+//!
+//! `CARGO_TARGET_DIR="$HOME/.cache/prox-mc-target" cargo bench --bench sim` (the one
+//! build profile; criterion's own statistics). The README's "Speed and memory" table is
+//! copied from its output. Benchmarks never run as tests.
+//!
+//! - `rhs/aft`, `rhs/pd_hinf`: one evaluation of the closed-loop derivative (truth model
+//!   of both bodies, relative errors, controller, adaptive laws) at the paper-case-1
+//!   initial state [ns];
+//! - `rk4_step/*`: one RK4 step (four derivatives and the projection);
+//! - `run/*`: one 40 s paper-case-1 run with the metrics, as campaigns fly it;
+//! - `campaign/threads_1`, `campaign/threads_all`: `PAIRS` scenario pairs (AFT and PD-H∞
+//!   on the same drawn scenario) of campaigns/robustness.yaml on a rayon pool of one
+//!   thread and of every core; criterion's throughput is pairs per second.
+
+use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
+use prox_mc::config::{self, Campaign};
+use prox_mc::control::{Aft, ControllerSpec, PdHinf};
+use prox_mc::integrate::{Ode, rk4_step};
+use prox_mc::scenario::Scenario;
+use prox_mc::sim::{ClosedLoop, fly};
+use rayon::prelude::*;
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Duration;
+
+/// Scenario pairs per campaign iteration.
+const PAIRS: u64 = 24;
+
+fn paper() -> (Campaign, Scenario) {
+    let c = config::load(Path::new("campaigns/paper_case1.yaml")).expect("paper case 1 loads");
+    let s = c.nominal().expect("a nominal scenario");
+    (c, s)
+}
+
+fn bench_loop<C: prox_mc::control::Controller>(c: &mut Criterion, name: &str, sys: ClosedLoop<'_, C>, h: f64) {
+    let x0 = sys.initial_state();
+    c.bench_function(&format!("rhs/{name}"), |b| b.iter(|| black_box(sys.deriv(black_box(0.5), black_box(&x0)))));
+    c.bench_function(&format!("rk4_step/{name}"), |b| {
+        b.iter(|| {
+            let (k1, _) = sys.deriv(0.5, black_box(&x0));
+            black_box(rk4_step(&sys, 0.5, black_box(&x0), &k1, h))
+        })
+    });
+}
+
+fn micro(c: &mut Criterion) {
+    let (campaign, scenario) = paper();
+    let p_t = scenario.docking_offset_t_m;
+    let h = campaign.sim.step_s;
+    for spec in &campaign.controllers {
+        match *spec {
+            ControllerSpec::Aft { gains, initial } => {
+                bench_loop(c, "aft", ClosedLoop { scenario: &scenario, controller: Aft::new(gains, initial, p_t) }, h)
+            }
+            ControllerSpec::PdHinf { gains } => {
+                bench_loop(c, "pd_hinf", ClosedLoop { scenario: &scenario, controller: PdHinf::new(gains) }, h)
+            }
+        }
+    }
+}
+
+fn runs(c: &mut Criterion) {
+    let (campaign, scenario) = paper();
+    let mut g = c.benchmark_group("run");
+    g.sample_size(20).measurement_time(Duration::from_secs(8));
+    for spec in &campaign.controllers {
+        g.bench_function(spec.kind().name(), |b| b.iter(|| black_box(fly(0, &scenario, spec, &campaign.sim))));
+    }
+    g.finish();
+}
+
+fn campaign(c: &mut Criterion) {
+    let campaign = config::load(Path::new("campaigns/robustness.yaml")).expect("robustness loads");
+    let mut g = c.benchmark_group("campaign");
+    g.sample_size(10).measurement_time(Duration::from_secs(20)).throughput(Throughput::Elements(PAIRS));
+    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    for (label, threads) in [("threads_1", 1), ("threads_all", all)] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
+        g.bench_function(label, |b| {
+            b.iter_batched(
+                || (),
+                |()| {
+                    pool.install(|| {
+                        (0..PAIRS).into_par_iter().map(|run| prox_mc::campaign::fly_run(&campaign, run)).count()
+                    })
+                },
+                BatchSize::PerIteration,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, micro, runs, campaign);
+criterion_main!(benches);
