@@ -51,10 +51,10 @@ fn micro(c: &mut Criterion) {
     for spec in &campaign.controllers {
         match *spec {
             ControllerSpec::Aft { gains, initial } => {
-                bench_loop(c, "aft", ClosedLoop { scenario: &scenario, controller: Aft::new(gains, initial, p_t) }, h)
+                bench_loop(c, "aft", ClosedLoop::new(&scenario, Aft::new(gains, initial, p_t)), h)
             }
             ControllerSpec::PdHinf { gains } => {
-                bench_loop(c, "pd_hinf", ClosedLoop { scenario: &scenario, controller: PdHinf::new(gains) }, h)
+                bench_loop(c, "pd_hinf", ClosedLoop::new(&scenario, PdHinf::new(gains)), h)
             }
         }
     }

@@ -39,6 +39,7 @@ def compare(kind, ms):
     a = pq.read_table(f"{work}/{kind}-{ref}/runs.parquet").to_pylist()
     b = pq.read_table(f"{work}/{kind}-{ms}/runs.parquet").to_pylist()
     worst, where, n, ok, flips = 0.0, "", 0, 0, 0
+    over = {}
     for ra, rb in zip(a, b):
         assert (ra["run"], ra["controller"]) == (rb["run"], rb["controller"])
         for m in metrics_of:
@@ -51,9 +52,14 @@ def compare(kind, ms):
             d = abs(y - x) / max(abs(x), 1e-300)
             n += 1
             ok += d <= 1e-3
+            if d > 1e-3:
+                key = f"{ra['controller']} {m}"
+                over[key] = over.get(key, 0) + 1
             if d > worst:
                 worst, where = d, f"run {ra['run']} {ra['controller']} {m}"
+    beyond[(kind, ms)] = over
     return worst, where, ok / max(n, 1), flips
+beyond = {}
 def summary_worst(ms):
     a = pq.read_table(f"{work}/run-{ref}/summary.parquet").to_pylist()
     b = pq.read_table(f"{work}/run-{ms}/summary.parquet").to_pylist()
@@ -78,4 +84,10 @@ for ms in steps[1:]:
     rw, rwhere, rok, rf = compare("run", ms)
     qw, qwhere = summary_worst(ms)
     print(f"| {ms} | {sw:.2e} | {sf} | {rw:.2e} ({rwhere}) | {100 * rok:.2f}% | {rf} | {qw:.2e} ({qwhere}) |")
+print()
+print("(run, metric) values more than 0.1% from the reference, by controller and metric:")
+for ms in steps[1:]:
+    over = beyond[("run", ms)]
+    text = ", ".join(f"{k} {v}" for k, v in sorted(over.items(), key=lambda kv: -kv[1])) or "none"
+    print(f"- {ms} ms: {text}")
 PY

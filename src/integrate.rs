@@ -13,9 +13,11 @@ impl<const N: usize> OdeState for nalgebra::SVector<f64, N> {
     fn add_scaled(&self, d: &Self, h: f64) -> Self {
         self + d * h
     }
+
+    /// Branch-free: the sum of `x * 0` is 0 exactly when every `x` is finite.
     #[inline]
     fn is_finite(&self) -> bool {
-        self.iter().all(|x| x.is_finite())
+        (self * 0.0).sum() == 0.0
     }
 }
 
@@ -69,6 +71,20 @@ mod tests {
             x = rk4_step(&Oscillator, t, &x, &k1, h);
         }
         x
+    }
+
+    #[test]
+    fn is_finite_finds_every_non_finite_component_and_no_finite_one() {
+        let big = nalgebra::SVector::<f64, 5>::from_element(f64::MAX);
+        assert!(big.is_finite(), "finite values whose sum overflows are finite");
+        assert!(nalgebra::SVector::<f64, 5>::zeros().is_finite());
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+            for k in 0..5 {
+                let mut v = big;
+                v[k] = bad;
+                assert!(!v.is_finite(), "{bad} at {k}");
+            }
+        }
     }
 
     #[test]

@@ -8,6 +8,7 @@ use crate::integrate::{Ode, OdeState, rk4_step};
 use crate::metrics::{EffortSummary, ErrorObserver, ErrorSummary};
 use crate::scenario::{Scenario, SimOptions};
 use nalgebra::Vector3;
+use std::cell::Cell;
 
 /// The four errors, in the order used everywhere (columns, tables, arrays).
 pub const ERROR_NAMES: [&str; 4] = ["q_e", "w_e", "r_e", "v_e"];
@@ -128,12 +129,13 @@ impl<A: OdeState> OdeState for LoopState<A> {
             effort: self.effort + d.effort * h,
         }
     }
+
     #[inline]
     fn is_finite(&self) -> bool {
         self.chaser.is_finite()
             && self.target.is_finite()
             && self.adaptive.is_finite()
-            && self.effort.iter().all(|x| x.is_finite())
+            && (self.effort * 0.0).sum() == 0.0
     }
 }
 
@@ -152,6 +154,42 @@ pub struct LoopAux {
 pub struct ClosedLoop<'a, C> {
     pub scenario: &'a Scenario,
     pub controller: C,
+    harmonics: HarmonicMemo,
+}
+
+/// The disturbance harmonics (the time-only part, one `sin_cos` each) at the last two
+/// times asked. An RK4 step asks for t, t + h/2 twice and t + h, and the next step starts
+/// at t + h, so two of every four evaluations are repeats. The values are the same bits
+/// as recomputing them.
+#[derive(Default)]
+struct HarmonicMemo {
+    slots: Cell<[Option<(f64, Harmonics)>; 2]>,
+    oldest: Cell<usize>,
+}
+
+/// [N], [N m] The disturbance force and torque harmonics at one time.
+type Harmonics = (Vector3<f64>, Vector3<f64>);
+
+impl HarmonicMemo {
+    #[inline]
+    fn get(&self, t_s: f64, compute: impl FnOnce() -> Harmonics) -> Harmonics {
+        let mut slots = self.slots.get();
+        if let Some((_, h)) = slots.iter().flatten().find(|(t, _)| t.to_bits() == t_s.to_bits()) {
+            return *h;
+        }
+        let h = compute();
+        let k = self.oldest.get();
+        slots[k] = Some((t_s, h));
+        self.slots.set(slots);
+        self.oldest.set(1 - k);
+        h
+    }
+}
+
+impl<'a, C: Controller> ClosedLoop<'a, C> {
+    pub fn new(scenario: &'a Scenario, controller: C) -> Self {
+        Self { scenario, controller, harmonics: HarmonicMemo::default() }
+    }
 }
 
 impl<C: Controller> ClosedLoop<'_, C> {
@@ -192,7 +230,8 @@ impl<C: Controller> Ode for ClosedLoop<'_, C> {
         let errors = relative_errors(&x.chaser, &x.target, &sc.docking_offset_t_m);
         let meas = Self::measure(t, &x.chaser, &errors);
         let (wrench, a_dot) = self.controller.command(&meas, &x.adaptive);
-        let (d_f, d_tau) = sc.disturbance.at(t, &x.chaser.v_b, &x.chaser.w_b);
+        let harmonics = self.harmonics.get(t, || sc.disturbance.harmonics(t));
+        let (d_f, d_tau) = sc.disturbance.scaled(harmonics, &x.chaser.v_b, &x.chaser.w_b);
         let f_norm = wrench.f_b.norm();
         let tau_norm = wrench.tau_b.norm();
         let dx = LoopState {
@@ -305,10 +344,10 @@ pub fn fly_observed<O: Observer>(
     let kind = spec.kind();
     let (status, metrics) = match *spec {
         ControllerSpec::Aft { gains, initial } => {
-            integrate_loop(ClosedLoop { scenario, controller: Aft::new(gains, initial, p_t) }, kind, opts, obs)
+            integrate_loop(ClosedLoop::new(scenario, Aft::new(gains, initial, p_t)), kind, opts, obs)
         }
         ControllerSpec::PdHinf { gains } => {
-            integrate_loop(ClosedLoop { scenario, controller: PdHinf::new(gains) }, kind, opts, obs)
+            integrate_loop(ClosedLoop::new(scenario, PdHinf::new(gains)), kind, opts, obs)
         }
     };
     RunRecord { run, controller: spec.kind(), status, metrics }
@@ -376,4 +415,33 @@ fn integrate_loop<C: Controller, O: Observer>(
         },
     };
     (RunStatus::Ok, Some(metrics))
+}
+
+#[cfg(test)]
+mod memo_tests {
+    use super::*;
+
+    /// The memo returns what recomputing returns, bit for bit, whatever the order of the
+    /// times asked (RK4's t, t + h/2, t + h/2, t + h, then new times and old ones), and
+    /// computes only what it does not hold.
+    #[test]
+    fn the_harmonic_memo_returns_the_recomputed_values_and_skips_repeats() {
+        let f = |t: f64| (Vector3::new(t.sin(), t.cos(), t), Vector3::new(-t, t * t, t.exp()));
+        let memo = HarmonicMemo::default();
+        let calls = Cell::new(0);
+        let ask = |t: f64| {
+            memo.get(t, || {
+                calls.set(calls.get() + 1);
+                f(t)
+            })
+        };
+        let times = [0.0, 0.5, 0.5, 1.0, 1.0, 1.5, 1.5, 2.0, 0.25, 2.0, 0.25, 1.5];
+        for t in times {
+            let (a, b) = ask(t);
+            let (x, y) = f(t);
+            assert!(a.iter().chain(b.iter()).zip(x.iter().chain(y.iter())).all(|(p, q)| p.to_bits() == q.to_bits()));
+        }
+        // computed: 0, 0.5, 1.0, 1.5, 2.0, 0.25 and 1.5 again (evicted by 0.25)
+        assert_eq!(calls.get(), 7);
+    }
 }

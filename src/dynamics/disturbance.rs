@@ -48,11 +48,30 @@ impl Disturbance {
     /// the paper, as pure numbers in SI units.
     #[inline]
     pub fn at(&self, t_s: f64, v_b: &Vector3<f64>, w_b: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        self.scaled(self.harmonics(t_s), v_b, w_b)
+    }
+
+    /// [N], [N m] The time-only part of [`Disturbance::at`]: the force and torque
+    /// harmonics at `t_s`.
+    #[inline]
+    pub fn harmonics(&self, t_s: f64) -> (Vector3<f64>, Vector3<f64>) {
+        (self.force.at(t_s), self.torque.at(t_s))
+    }
+
+    /// [`Disturbance::at`] from the harmonics at the same time: the state-dependent
+    /// factors `1 + |v|^2` and `1 + |w|^2` of Case 1, or none for Case 2.
+    #[inline]
+    pub fn scaled(
+        &self,
+        (force, torque): (Vector3<f64>, Vector3<f64>),
+        v_b: &Vector3<f64>,
+        w_b: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
         let (kf, kt) = match self.model {
             DisturbanceModel::StateDependent => (1.0 + v_b.norm_squared(), 1.0 + w_b.norm_squared()),
             DisturbanceModel::Bounded => (1.0, 1.0),
         };
-        (self.force.at(t_s) * kf, self.torque.at(t_s) * kt)
+        (force * kf, torque * kt)
     }
 }
 

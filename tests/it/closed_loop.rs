@@ -41,6 +41,66 @@ fn halving_the_step_leaves_the_metrics_unchanged() {
     }
 }
 
+/// Every metric of a run as (name, value), settling times included (None: not settled).
+fn metric_values(r: &prox_mc::sim::RunRecord) -> Vec<(String, Option<f64>)> {
+    let m = r.metrics.as_ref().expect("the run completes");
+    prox_mc::sim::METRIC_NAMES.iter().cloned().zip(m.values()).collect()
+}
+
+/// The largest relative difference of any metric between two runs, and where; a
+/// settled/not-settled disagreement is infinite.
+fn worst(a: &prox_mc::sim::RunRecord, b: &prox_mc::sim::RunRecord) -> (f64, String) {
+    let mut out = (0.0f64, String::new());
+    for ((name, x), (_, y)) in metric_values(a).into_iter().zip(metric_values(b)) {
+        let d = match (x, y) {
+            (Some(x), Some(y)) => (x - y).abs() / y.abs().max(1e-300),
+            (None, None) => 0.0,
+            _ => f64::INFINITY,
+        };
+        if d > out.0 {
+            out = (d, name);
+        }
+    }
+    out
+}
+
+/// The step-size study's criterion (README, "Step size"): at the default 1 ms step every
+/// metric of both paper cases, both controllers, is within 0.1% of a 0.25 ms reference.
+/// (Optimised build: this test profile is the one profile, crate at opt-level 2.)
+#[test]
+fn the_default_step_is_within_a_tenth_of_a_percent_of_a_quarter_millisecond_on_the_paper_cases() {
+    for file in ["paper_case1.yaml", "paper_case2.yaml"] {
+        let c = campaign(file);
+        assert_eq!(c.sim.step_s, 1e-3, "the shipped step");
+        let mut fine = c.sim;
+        fine.step_s = 2.5e-4;
+        for spec in &c.controllers {
+            let (d, name) = worst(&fly(0, &c.scenario, spec, &c.sim), &fly(0, &c.scenario, spec, &fine));
+            assert!(d <= 1e-3, "{file} {} {name}: {d:e}", spec.kind().name());
+        }
+    }
+}
+
+/// The study's exception, kept true by this test: in dispersed run 167 of robustness.yaml
+/// the AFT's steady-state w_e peak (a chatter of the sig^alpha terms at about 1e-4 rad/s)
+/// moves by more than 0.1% from 0.25 ms to 1 ms, and by less than 0.1% at 0.5 ms.
+#[test]
+fn the_aft_steady_rate_peak_of_run_167_needs_half_a_millisecond_for_a_tenth_of_a_percent() {
+    let c = prox_mc::config::load(&repo().join("campaigns/robustness.yaml")).unwrap();
+    let aft = c.controllers.iter().find(|s| matches!(s, ControllerSpec::Aft { .. })).unwrap();
+    let row = |step_s: f64| {
+        let mut c = c.clone();
+        c.sim.step_s = step_s;
+        prox_mc::campaign::fly_one(&c, 167, aft).record
+    };
+    let (reference, half, default) = (row(2.5e-4), row(5e-4), row(1e-3));
+    let (d1, name1) = worst(&default, &reference);
+    let (d05, _) = worst(&half, &reference);
+    assert_eq!(name1, "w_e_steady_peak");
+    assert!(d1 > 1e-3 && d1 < 1e-2, "1 ms: {d1:e}");
+    assert!(d05 < 1e-3, "0.5 ms: {d05:e}");
+}
+
 #[test]
 fn a_wrong_sign_gain_diverges_without_panicking() {
     let c = campaign("paper_case1.yaml");

@@ -14,7 +14,7 @@ use prox_mc::sim::ClosedLoop;
 fn torque_free_target_conserves_momentum_and_energy() {
     // 100 s of the tumbling target at the 1 ms step of the paper cases.
     let c = campaign("paper_case1.yaml");
-    let sys = ClosedLoop { scenario: &c.scenario, controller: PdHinf::new(Default::default()) };
+    let sys = ClosedLoop::new(&c.scenario, PdHinf::new(Default::default()));
     let mut x = sys.initial_state();
     let mp = &c.scenario.target;
     let h0 = angular_momentum_inertial(mp, &x.target);
@@ -65,7 +65,7 @@ fn relative_equations_19_to_22_match_finite_differences_of_the_truth() {
         let c = campaign(file);
         let sc = &c.scenario;
         let aft = Aft::new(Default::default(), Default::default(), sc.docking_offset_t_m);
-        let sys = ClosedLoop { scenario: sc, controller: aft };
+        let sys = ClosedLoop::new(sc, aft);
         let mut x = sys.initial_state();
         let h = 1e-3;
         let checkpoints = [0, 500, 3000, 10_000, 25_000];
