@@ -11,7 +11,9 @@
 //! - `run/*`: one 40 s paper-case-1 run with the metrics, as campaigns fly it;
 //! - `campaign/threads_1`, `campaign/threads_all`: `PAIRS` scenario pairs (AFT and PD-H∞
 //!   on the same drawn scenario) of campaigns/robustness.yaml on a rayon pool of one
-//!   thread and of every core; criterion's throughput is pairs per second.
+//!   thread and of every core; criterion's throughput is pairs per second;
+//! - `transcendental/*`: four values of `sig^alpha` and of `tanh` by libm, one at a time,
+//!   against one four-lane call of `prox_mc::lanes`.
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use prox_mc::config::{self, Campaign};
@@ -92,5 +94,19 @@ fn campaign(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, micro, runs, campaign);
+fn transcendental(c: &mut Criterion) {
+    use prox_mc::lanes::{sig_alpha, tanh_scaled};
+    use wide::f64x4;
+    let x = [3.1e-4, -2.2e-2, 0.7, -1.9];
+    let mut g = c.benchmark_group("transcendental");
+    g.bench_function("sig_alpha/libm_x4", |b| {
+        b.iter(|| black_box(black_box(x).map(|v: f64| v.signum() * v.abs().powf(0.6))))
+    });
+    g.bench_function("sig_alpha/lanes", |b| b.iter(|| black_box(sig_alpha(black_box(f64x4::from(x)), 0.6))));
+    g.bench_function("tanh/libm_x4", |b| b.iter(|| black_box(black_box(x).map(|v: f64| (10.0 * v).tanh()))));
+    g.bench_function("tanh/lanes", |b| b.iter(|| black_box(tanh_scaled(black_box(f64x4::from(x)), 10.0))));
+    g.finish();
+}
+
+criterion_group!(benches, micro, runs, campaign, transcendental);
 criterion_main!(benches);

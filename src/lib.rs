@@ -19,6 +19,9 @@ pub mod dynamics;
 pub mod gates;
 /// Fixed-step RK4 over copyable states.
 pub mod integrate;
+/// Four-lane transcendentals (`wide::f64x4`), checked against libm: the building blocks
+/// of the lane-batched integrator.
+pub mod lanes;
 /// Online settling, steady-state and effort metrics.
 pub mod metrics;
 /// `prox-mc sim`: the nominal scenario with every controller, and its outputs.
