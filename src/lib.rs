@@ -3,7 +3,7 @@
 //! non-cooperative target" (see `../shared/paper/`).
 //!
 //! Layers, imports pointing downward only: physics and control (`dynamics`, `control`,
-//! `integrate`, `metrics`), scenario and sim (`scenario`, `sim`), orchestration
+//! `integrate`, `lanes`, `metrics`), scenario and sim (`scenario`, `sim`), orchestration
 //! (`nominal`, `campaign`, `tune`, `summary`, `sensitivity`), edges (`config`, `sink`, `gates`,
 //! `report`, `plots`; the CLI lives in `main.rs`).
 
