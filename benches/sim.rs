@@ -1,7 +1,8 @@
 //! Speed of the closed loop, from one right-hand side to a whole campaign.
 //!
-//! `CARGO_TARGET_DIR="$HOME/.cache/prox-mc-target" cargo bench --bench sim` (the one
-//! build profile; criterion's own statistics). The README's "Speed and memory" table is
+//! `CARGO_TARGET_DIR="$HOME/.cache/prox-mc-target" cargo bench --profile dev --bench sim`
+//! (the one build profile; criterion's own statistics; `bash benches/estimates.sh` lists
+//! the means). The README's "Speed and memory" table is
 //! copied from its output. Benchmarks never run as tests.
 //!
 //! - `rhs/aft`, `rhs/pd_hinf`: one evaluation of the closed-loop derivative (truth model
@@ -11,16 +12,20 @@
 //! - `run/*`: one 40 s paper-case-1 run with the metrics, as campaigns fly it;
 //! - `campaign/threads_1`, `campaign/threads_all`: `PAIRS` scenario pairs (AFT and PD-H∞
 //!   on the same drawn scenario) of campaigns/robustness.yaml on a rayon pool of one
-//!   thread and of every core; criterion's throughput is pairs per second;
+//!   thread and of every core, in lane groups of four as `prox-mc run` flies them
+//!   (`*_scalar`: the same runs one by one); criterion's throughput is pairs per second;
+//! - `four_runs/*`: four robustness scenarios per controller, one by one and as one lane
+//!   group;
 //! - `transcendental/*`: four values of `sig^alpha` and of `tanh` by libm, one at a time,
 //!   against one four-lane call of `prox_mc::lanes`.
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
+use prox_mc::campaign::{fly_group, fly_run};
 use prox_mc::config::{self, Campaign};
 use prox_mc::control::{Aft, ControllerSpec, PdHinf};
 use prox_mc::integrate::{Ode, rk4_step};
 use prox_mc::scenario::Scenario;
-use prox_mc::sim::{ClosedLoop, fly};
+use prox_mc::sim::{ClosedLoop, LANE_GROUP, fly, fly_lanes};
 use rayon::prelude::*;
 use std::hint::black_box;
 use std::path::Path;
@@ -79,17 +84,50 @@ fn campaign(c: &mut Criterion) {
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     for (label, threads) in [("threads_1", 1), ("threads_all", all)] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
+        // What `prox-mc run` does: whole lane groups of four runs to rayon.
         g.bench_function(label, |b| {
             b.iter_batched(
                 || (),
                 |()| {
                     pool.install(|| {
-                        (0..PAIRS).into_par_iter().map(|run| prox_mc::campaign::fly_run(&campaign, run)).count()
+                        let groups = (0..PAIRS).step_by(LANE_GROUP).collect::<Vec<_>>();
+                        groups.into_par_iter().map(|r| fly_group(&campaign, r..r + LANE_GROUP as u64)).count()
                     })
                 },
                 BatchSize::PerIteration,
             )
         });
+        // The same runs one by one (the scalar path), for comparison.
+        g.bench_function(format!("{label}_scalar"), |b| {
+            b.iter_batched(
+                || (),
+                |()| pool.install(|| (0..PAIRS).into_par_iter().map(|run| fly_run(&campaign, run)).count()),
+                BatchSize::PerIteration,
+            )
+        });
+    }
+    g.finish();
+}
+
+/// Four robustness scenarios per controller: flown one by one (scalar) and as one lane
+/// group (four SIMD lanes in lockstep, bit-identical results).
+fn lanes(c: &mut Criterion) {
+    let campaign = config::load(Path::new("campaigns/robustness.yaml")).expect("robustness loads");
+    let drawn: Vec<(u64, Scenario)> =
+        (0..4).map(|r| (r, campaign.spec.draw(campaign.seed, r).expect("robustness draws"))).collect();
+    let runs: Vec<(u64, &Scenario)> = drawn.iter().map(|(r, s)| (*r, s)).collect();
+    let mut g = c.benchmark_group("four_runs");
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    for spec in &campaign.controllers {
+        let name = spec.kind().name();
+        g.bench_function(format!("{name}/scalar"), |b| {
+            b.iter(|| {
+                for (r, s) in &runs {
+                    black_box(fly(*r, s, spec, &campaign.sim));
+                }
+            })
+        });
+        g.bench_function(format!("{name}/lanes"), |b| b.iter(|| black_box(fly_lanes(&runs, spec, &campaign.sim))));
     }
     g.finish();
 }
@@ -108,5 +146,5 @@ fn transcendental(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, micro, runs, campaign, transcendental);
+criterion_group!(benches, micro, runs, campaign, lanes, transcendental);
 criterion_main!(benches);

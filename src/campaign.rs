@@ -15,7 +15,7 @@ use crate::control::ControllerSpec;
 use crate::gates::{self, Verdict};
 use crate::scenario::{SampleError, Scenario};
 use crate::sensitivity::{CampaignData, Sensitivity};
-use crate::sim::{RunRecord, RunStatus, fly};
+use crate::sim::{LANE_GROUP, RunRecord, RunStatus, fly, fly_lanes};
 use crate::sink::{OutputDir, RunRow, RunsWriter};
 use crate::summary::{Spool, SummaryTable};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -137,6 +137,65 @@ pub fn fly_run(campaign: &Campaign, run: u64) -> Vec<RunRow> {
     campaign.controllers.iter().map(|spec| fly_drawn(campaign, run, &drawn, spec)).collect()
 }
 
+/// Fly runs `runs` (at most [`LANE_GROUP`]) of `campaign` with every controller, the
+/// scenarios of each controller in one lane group ([`fly_lanes`]): the rows of
+/// [`fly_run`] for each run in turn, bit for bit, at a fraction of the cost.
+pub fn fly_group(campaign: &Campaign, runs: std::ops::Range<u64>) -> Vec<RunRow> {
+    let drawn: Vec<(u64, Result<Scenario, SampleError>)> = runs.map(|run| (run, draw(campaign, run))).collect();
+    let per_spec: Vec<Vec<RunRow>> =
+        campaign.controllers.iter().map(|spec| fly_drawn_group(campaign, &drawn, spec)).collect();
+    let mut columns: Vec<_> = per_spec.into_iter().map(Vec::into_iter).collect();
+    let mut rows = Vec::with_capacity(drawn.len() * columns.len());
+    for _ in &drawn {
+        rows.extend(columns.iter_mut().map(|c| c.next().expect("one row per run and controller")));
+    }
+    rows
+}
+
+/// Fly runs `runs` (at most [`LANE_GROUP`]) of `campaign` with controller `spec` alone
+/// (gain tuning), in one lane group: the rows of [`fly_one`], bit for bit.
+pub fn fly_one_group(campaign: &Campaign, runs: &[u64], spec: &ControllerSpec) -> Vec<RunRow> {
+    let drawn: Vec<(u64, Result<Scenario, SampleError>)> = runs.iter().map(|&run| (run, draw(campaign, run))).collect();
+    fly_drawn_group(campaign, &drawn, spec)
+}
+
+/// Fly the drawn scenarios of a group with `spec` in lockstep; the ones that failed to
+/// draw get their `sample_failed` row. A panic anywhere in the group flies each run
+/// again on its own ([`fly_drawn`]), so that the panic is pinned on its run and the
+/// others keep their results.
+fn fly_drawn_group(
+    campaign: &Campaign,
+    drawn: &[(u64, Result<Scenario, SampleError>)],
+    spec: &ControllerSpec,
+) -> Vec<RunRow> {
+    let ok: Vec<(u64, &Scenario)> = drawn.iter().filter_map(|(run, d)| Some((*run, d.as_ref().ok()?))).collect();
+    let flown = if ok.is_empty() {
+        Some(Vec::new())
+    } else {
+        std::panic::catch_unwind(|| {
+            if let Some(run) = fault_panic_run().filter(|f| ok.iter().any(|(run, _)| run == f)) {
+                panic!("fault injected by PROX_MC_FAULT_PANIC_RUN={run}");
+            }
+            fly_lanes(&ok, spec, &campaign.sim)
+        })
+        .ok()
+    };
+    let Some(flown) = flown else {
+        return drawn.iter().map(|(run, d)| fly_drawn(campaign, *run, d, spec)).collect();
+    };
+    let mut records = flown.into_iter();
+    drawn
+        .iter()
+        .map(|(run, d)| match d {
+            Ok(scenario) => RunRow {
+                record: records.next().expect("one record per drawn scenario"),
+                params: Some(scenario.params()),
+            },
+            Err(e) => sample_failed(*run, spec, e),
+        })
+        .collect()
+}
+
 /// Fly run `run` of `campaign` with controller `spec` alone (gain tuning): the same
 /// scenario, drawn from the same keyed streams, as [`fly_run`] flies.
 pub fn fly_one(campaign: &Campaign, run: u64, spec: &ControllerSpec) -> RunRow {
@@ -229,17 +288,20 @@ pub fn fly_chunks<E>(
         if stop.load(Ordering::Relaxed) {
             return Ok((flown, true));
         }
-        let rows: Option<Vec<Vec<RunRow>>> = runs
-            .clone()
+        // Whole lane groups of consecutive runs go to rayon.
+        let groups: Vec<std::ops::Range<u64>> =
+            runs.clone().step_by(LANE_GROUP).map(|start| start..(start + LANE_GROUP as u64).min(runs.end)).collect();
+        let rows: Option<Vec<Vec<RunRow>>> = groups
             .into_par_iter()
-            .map(|run| {
+            .map(|group| {
                 if stop.load(Ordering::Relaxed) {
                     return None; // abandon the chunk
                 }
                 let t0 = Instant::now();
-                let rows = fly_run(campaign, run);
+                let n = group.end - group.start;
+                let rows = fly_group(campaign, group);
                 busy_ns.fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
-                progress.inc(1);
+                progress.inc(n);
                 Some(rows)
             })
             .collect();

@@ -1,23 +1,34 @@
 //! Fixed-step classical RK4, generic over a copyable state so the step never allocates.
+//! The same code integrates one scenario or a lane group of several in lockstep (the
+//! state's numbers are then SIMD lanes, `crate::lanes`): every lane takes the same step.
 
-/// A state that the integrator can combine linearly.
+use crate::lanes::{Real, c};
+
+/// A state that the integrator can combine linearly, on one or more lanes.
 pub trait OdeState: Copy {
     /// `self + h d`.
     fn add_scaled(&self, d: &Self, h: f64) -> Self;
-    /// True when every component is finite.
-    fn is_finite(&self) -> bool;
+    /// Bit `i` set where every component of lane `i` is finite.
+    fn finite_lanes(&self) -> u32;
+    /// Lane `i` from `self` where bit `i` of `mask` is set, else from `other`.
+    fn blend(&self, mask: u32, other: &Self) -> Self;
 }
 
-impl<const N: usize> OdeState for nalgebra::SVector<f64, N> {
+impl<T: Real, const N: usize> OdeState for nalgebra::SVector<T, N> {
     #[inline]
     fn add_scaled(&self, d: &Self, h: f64) -> Self {
-        self + d * h
+        self + d * c::<T>(h)
     }
 
     /// Branch-free: the sum of `x * 0` is 0 exactly when every `x` is finite.
     #[inline]
-    fn is_finite(&self) -> bool {
-        (self * 0.0).sum() == 0.0
+    fn finite_lanes(&self) -> u32 {
+        (self * T::zero()).sum().zero_lanes()
+    }
+
+    #[inline]
+    fn blend(&self, mask: u32, other: &Self) -> Self {
+        self.zip_map(other, |a, b| T::blend(mask, a, b))
     }
 }
 
@@ -76,13 +87,13 @@ mod tests {
     #[test]
     fn is_finite_finds_every_non_finite_component_and_no_finite_one() {
         let big = nalgebra::SVector::<f64, 5>::from_element(f64::MAX);
-        assert!(big.is_finite(), "finite values whose sum overflows are finite");
-        assert!(nalgebra::SVector::<f64, 5>::zeros().is_finite());
+        assert_eq!(big.finite_lanes(), 1, "finite values whose sum overflows are finite");
+        assert_eq!(nalgebra::SVector::<f64, 5>::zeros().finite_lanes(), 1);
         for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
             for k in 0..5 {
                 let mut v = big;
                 v[k] = bad;
-                assert!(!v.is_finite(), "{bad} at {k}");
+                assert_eq!(v.finite_lanes(), 0, "{bad} at {k}");
             }
         }
     }

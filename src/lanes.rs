@@ -1,15 +1,133 @@
-//! Four-lane (`wide::f64x4`) versions of the transcendental functions of the closed loop:
-//! the building blocks of the lane-batched integrator (four scenarios in lockstep), which
-//! is not built yet (README, "Benchmarks, profile and step size").
+//! Lanes: the scalar type the physics is written over, so that one source flies one
+//! scenario (`f64`) or four scenarios in lockstep (`WideF64x4`, structure of arrays: each
+//! SIMD lane is one scenario).
 //!
-//! The scalar loop calls libm: `powf` for the finite-time terms `sig(b)^alpha`
-//! (eqs. 23-24), `tanh` for the smoothed signs of eqs. (23), (24), (27) and (28), `exp`
-//! for chi (Remark 1) and `sin_cos` for the disturbance harmonics. `wide` evaluates each
-//! on four lanes at once with polynomial kernels; the tests bound their relative error
-//! against libm over the input ranges the closed loop produces, which is what a lane
-//! integrator's equivalence with the scalar one rests on.
+//! [`Real`] is what the dynamics, the controllers and the closed loop ask of a number:
+//! nalgebra's `SimdRealField` (arithmetic, sqrt, comparisons) plus the transcendentals of
+//! the loop and per-lane access. The arithmetic runs on all lanes at once; the
+//! transcendentals (`powf` of the finite-time terms `sig(b)^alpha`, eqs. 23-24, and the
+//! `tanh` of eqs. 23, 24, 27 and 28) run lane by lane through libm, so that a lane of the
+//! batched loop performs exactly the operations of the scalar loop and gives the same bits.
+//!
+//! Why libm per lane and not the vectorised kernels below: on the baseline x86-64 target
+//! (no AVX2) `wide` emulates `f64x4` with two SSE2 halves and its polynomial kernels are
+//! about twice as slow as libm; with AVX2 + FMA they only draw level (README, "Benchmarks,
+//! profile and step size"). The kernels `sig_alpha`, `tanh_scaled`, `exp`, `sin_cos` are
+//! kept, with their accuracy tests against libm, for a build where they pay.
 
+use nalgebra::SimdRealField;
+use simba::simd::SimdValue;
+pub use simba::simd::WideF64x4;
 use wide::f64x4;
+
+/// A real number on `LANES` lanes (`SimdValue::LANES`): `f64` (one scenario) or [`WideF64x4`] (four).
+pub trait Real: SimdRealField<Element = f64> + Copy {
+    /// Every lane `x`.
+    fn splat_f64(x: f64) -> Self;
+    /// Lane `i`.
+    fn lane(self, i: usize) -> f64;
+    /// The lanes `f(0), f(1), ...`.
+    fn from_lanes(f: impl FnMut(usize) -> f64) -> Self;
+    /// `f` applied to every lane (libm, lane by lane).
+    #[inline]
+    fn per_lane(self, mut f: impl FnMut(f64) -> f64) -> Self {
+        Self::from_lanes(|i| f(self.lane(i)))
+    }
+    /// Bit `i` set where lane `i` is `== 0`.
+    fn zero_lanes(self) -> u32;
+    /// Lane `i` from `a` where bit `i` of `mask` is set, else from `b`.
+    fn blend(mask: u32, a: Self, b: Self) -> Self;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn splat_f64(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn lane(self, _i: usize) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn from_lanes(mut f: impl FnMut(usize) -> f64) -> Self {
+        f(0)
+    }
+    #[inline(always)]
+    fn zero_lanes(self) -> u32 {
+        (self == 0.0) as u32
+    }
+    #[inline(always)]
+    fn blend(mask: u32, a: Self, b: Self) -> Self {
+        if mask & 1 == 1 { a } else { b }
+    }
+}
+
+impl Real for WideF64x4 {
+    #[inline(always)]
+    fn splat_f64(x: f64) -> Self {
+        <Self as SimdValue>::splat(x)
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> f64 {
+        self.0.to_array()[i]
+    }
+    /// Built in registers (`unpcklpd` / `vinsertf128`): going through a `[f64; 4]` in
+    /// memory makes the CPU load 32 bytes that four 8-byte stores just wrote, a
+    /// store-forwarding stall of about a dozen cycles per vector, which the profile of the
+    /// lane loop showed as its hottest instructions.
+    #[inline(always)]
+    fn from_lanes(mut f: impl FnMut(usize) -> f64) -> Self {
+        let (a, b, c, d) = (f(0), f(1), f(2), f(3));
+        WideF64x4(lanes_of(a, b, c, d))
+    }
+    #[inline(always)]
+    fn zero_lanes(self) -> u32 {
+        self.0.simd_eq(f64x4::ZERO).to_bitmask()
+    }
+    #[inline(always)]
+    fn blend(mask: u32, a: Self, b: Self) -> Self {
+        let m = f64x4::from([0, 1, 2, 3].map(|i| if mask >> i & 1 == 1 { f64::from_bits(u64::MAX) } else { 0.0 }));
+        WideF64x4(m.select(a.0, b.0))
+    }
+}
+
+/// `[a, b, c, d]` as an `f64x4`, assembled in registers.
+#[inline(always)]
+fn lanes_of(a: f64, b: f64, c: f64, d: f64) -> f64x4 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+    {
+        use std::arch::x86_64::_mm256_setr_pd;
+        // SAFETY: `f64x4` is a plain 32-byte vector of four f64 (wide's `__m256d`
+        // representation when AVX is enabled); the transmute reinterprets the lanes.
+        unsafe { std::mem::transmute::<std::arch::x86_64::__m256d, f64x4>(_mm256_setr_pd(a, b, c, d)) }
+    }
+    #[cfg(all(target_arch = "x86_64", not(target_feature = "avx")))]
+    {
+        use std::arch::x86_64::{__m128d, _mm_setr_pd};
+        // SAFETY: without AVX, wide stores `f64x4` as two `__m128d` halves, low lanes
+        // first; the transmute reinterprets the same 32 bytes.
+        unsafe { std::mem::transmute::<[__m128d; 2], f64x4>([_mm_setr_pd(a, b), _mm_setr_pd(c, d)]) }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        f64x4::from([a, b, c, d])
+    }
+}
+
+/// The most lanes any [`Real`] carries (fixed-size per-lane bookkeeping).
+pub const MAX_LANES: usize = 4;
+
+/// Every lane `x` (shorthand for [`Real::splat_f64`]).
+#[inline(always)]
+pub fn c<T: Real>(x: f64) -> T {
+    T::splat_f64(x)
+}
+
+/// Bit mask with the lowest `lanes` bits set.
+#[inline]
+pub fn all_lanes(lanes: usize) -> u32 {
+    (1u32 << lanes) - 1
+}
 
 /// `sign(x) |x|^alpha` per lane (the paper's `sig^alpha`), as `exp(alpha ln|x|)`; 0 at 0.
 #[inline]
@@ -64,6 +182,20 @@ mod tests {
     fn both_signs(lo: f64, hi: f64) -> Vec<f64> {
         let n = 2000;
         (0..n).map(|i| 10f64.powf(lo + (hi - lo) * i as f64 / (n - 1) as f64)).flat_map(|m| [m, -m]).collect()
+    }
+
+    #[test]
+    fn lanes_are_assembled_in_order_and_read_back() {
+        let v = WideF64x4::from_lanes(|i| [1.5, -2.0, f64::MIN_POSITIVE, 7e300][i]);
+        assert_eq!(v.0.to_array(), [1.5, -2.0, f64::MIN_POSITIVE, 7e300]);
+        assert_eq!([0, 1, 2, 3].map(|i| v.lane(i)), [1.5, -2.0, f64::MIN_POSITIVE, 7e300]);
+        let z = WideF64x4::from_lanes(|i| [0.0, 1.0, -0.0, f64::NAN][i]);
+        assert_eq!(z.zero_lanes(), 0b0101);
+        let b = WideF64x4::blend(0b0110, v, z).0.to_array();
+        assert_eq!(b[..3], [0.0, -2.0, f64::MIN_POSITIVE]);
+        assert!(b[3].is_nan());
+        assert_eq!(f64::blend(1, 2.0, 3.0), 2.0);
+        assert_eq!(f64::blend(0, 2.0, 3.0), 3.0);
     }
 
     #[test]

@@ -2,12 +2,15 @@
 //! measurement (Assumption 2) and controller, integrated by RK4, scored online.
 
 use crate::control::{Aft, Controller, ControllerKind, ControllerSpec, Measurement, N_ESTIMATES, PdHinf, Wrench};
-use crate::dynamics::body::{body_derivative, renormalise};
+use crate::dynamics::body::{BodyParams, body_derivative, renormalise};
+use crate::dynamics::disturbance::{Wrenches, scaled_lanes};
 use crate::dynamics::{BodyState, RelativeErrors, relative_errors};
 use crate::integrate::{Ode, OdeState, rk4_step};
+use crate::lanes::{MAX_LANES, Real, WideF64x4, all_lanes};
 use crate::metrics::{EffortSummary, ErrorObserver, ErrorSummary};
 use crate::scenario::{Scenario, SimOptions};
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Quaternion, Vector3};
+use simba::simd::SimdValue;
 use std::cell::Cell;
 
 /// The four errors, in the order used everywhere (columns, tables, arrays).
@@ -112,67 +115,103 @@ pub struct RunRecord {
 /// The closed-loop state: both bodies, the controller's adaptive state, and the effort
 /// integrals `[int |f| dt, int |tau| dt, int |f|/m dt]` carried as quadrature states.
 #[derive(Debug, Clone, Copy)]
-pub struct LoopState<A> {
-    pub chaser: BodyState,
-    pub target: BodyState,
+pub struct LoopState<A, T = f64> {
+    pub chaser: BodyState<T>,
+    pub target: BodyState<T>,
     pub adaptive: A,
-    pub effort: Vector3<f64>,
+    pub effort: Vector3<T>,
 }
 
-impl<A: OdeState> OdeState for LoopState<A> {
+impl<A: OdeState, T: Real> OdeState for LoopState<A, T> {
     #[inline]
     fn add_scaled(&self, d: &Self, h: f64) -> Self {
         Self {
             chaser: self.chaser.add_scaled(&d.chaser, h),
             target: self.target.add_scaled(&d.target, h),
             adaptive: self.adaptive.add_scaled(&d.adaptive, h),
-            effort: self.effort + d.effort * h,
+            effort: self.effort.add_scaled(&d.effort, h),
         }
     }
 
     #[inline]
-    fn is_finite(&self) -> bool {
-        self.chaser.is_finite()
-            && self.target.is_finite()
-            && self.adaptive.is_finite()
-            && (self.effort * 0.0).sum() == 0.0
+    fn finite_lanes(&self) -> u32 {
+        self.chaser.finite_lanes()
+            & self.target.finite_lanes()
+            & self.adaptive.finite_lanes()
+            & self.effort.finite_lanes()
+    }
+
+    #[inline]
+    fn blend(&self, mask: u32, other: &Self) -> Self {
+        Self {
+            chaser: self.chaser.blend(mask, &other.chaser),
+            target: self.target.blend(mask, &other.target),
+            adaptive: self.adaptive.blend(mask, &other.adaptive),
+            effort: self.effort.blend(mask, &other.effort),
+        }
+    }
+}
+
+impl<A: OdeState> LoopState<A, f64> {
+    /// True when every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.finite_lanes() == 1
     }
 }
 
 /// What the loop evaluates at a point besides the derivative.
 #[derive(Debug, Clone, Copy)]
-pub struct LoopAux {
-    pub errors: RelativeErrors,
-    pub wrench: Wrench,
+pub struct LoopAux<T: Real = f64> {
+    pub errors: RelativeErrors<T>,
+    pub wrench: Wrench<T>,
     /// [N] `|f|`
-    pub f_norm_n: f64,
+    pub f_norm_n: T,
     /// [N m] `|tau|`
-    pub tau_norm_nm: f64,
+    pub tau_norm_nm: T,
 }
 
-/// Truth model plus controller as one ODE.
-pub struct ClosedLoop<'a, C> {
-    pub scenario: &'a Scenario,
+/// The truth-model constants of the closed loop on lanes, gathered once per run (or lane
+/// group) from the scenarios.
+#[derive(Debug, Clone, Copy)]
+struct LoopParams<T> {
+    chaser: BodyParams<T>,
+    target: BodyParams<T>,
+    /// [m] docking offset `p_t`, target frame
+    p_t_t: Vector3<T>,
+    /// bit `i`: lane `i` has the state-dependent disturbance of Case 1
+    state_dependent: u32,
+}
+
+/// Truth model plus controller as one ODE, on `<T as SimdValue>::LANES` scenarios at once (one for
+/// `T = f64`; four in lockstep for [`WideF64x4`], one per SIMD lane).
+pub struct ClosedLoop<'a, C, T: Real = f64> {
+    scenarios: [&'a Scenario; MAX_LANES],
+    params: LoopParams<T>,
     pub controller: C,
-    harmonics: HarmonicMemo,
+    harmonics: HarmonicMemo<T>,
 }
 
 /// The disturbance harmonics (the time-only part, one `sin_cos` each) at the last two
 /// times asked. An RK4 step asks for t, t + h/2 twice and t + h, and the next step starts
 /// at t + h, so two of every four evaluations are repeats. The values are the same bits
 /// as recomputing them.
-#[derive(Default)]
-struct HarmonicMemo {
-    slots: Cell<[Option<(f64, Harmonics)>; 2]>,
+struct HarmonicMemo<T> {
+    slots: Cell<[Option<Memoised<T>>; 2]>,
     oldest: Cell<usize>,
 }
 
-/// [N], [N m] The disturbance force and torque harmonics at one time.
-type Harmonics = (Vector3<f64>, Vector3<f64>);
+/// [s] a time and the harmonics at it.
+type Memoised<T> = (f64, Wrenches<T>);
 
-impl HarmonicMemo {
+impl<T: Real> Default for HarmonicMemo<T> {
+    fn default() -> Self {
+        Self { slots: Cell::new([None; 2]), oldest: Cell::new(0) }
+    }
+}
+
+impl<T: Real> HarmonicMemo<T> {
     #[inline]
-    fn get(&self, t_s: f64, compute: impl FnOnce() -> Harmonics) -> Harmonics {
+    fn get(&self, t_s: f64, compute: impl FnOnce() -> Wrenches<T>) -> Wrenches<T> {
         let mut slots = self.slots.get();
         if let Some((_, h)) = slots.iter().flatten().find(|(t, _)| t.to_bits() == t_s.to_bits()) {
             return *h;
@@ -187,15 +226,46 @@ impl HarmonicMemo {
 }
 
 impl<'a, C: Controller> ClosedLoop<'a, C> {
+    /// The loop of one scenario.
     pub fn new(scenario: &'a Scenario, controller: C) -> Self {
-        Self { scenario, controller, harmonics: HarmonicMemo::default() }
+        Self::gather(&[scenario], controller)
     }
 }
 
-impl<C: Controller> ClosedLoop<'_, C> {
+impl<'a, C: Controller<T>, T: Real> ClosedLoop<'a, C, T> {
+    /// The loop of `<T as SimdValue>::LANES` scenarios, lane `i` flying `scenarios[i]`; `controller` must
+    /// have been built for the same lanes (its docking offsets).
+    ///
+    /// # Panics
+    /// If `scenarios` does not hold exactly `<T as SimdValue>::LANES` scenarios.
+    pub fn gather(scenarios: &[&'a Scenario], controller: C) -> Self {
+        assert_eq!(scenarios.len(), <T as SimdValue>::LANES, "one scenario per lane");
+        let lanes: [&Scenario; MAX_LANES] = std::array::from_fn(|i| scenarios[i.min(<T as SimdValue>::LANES - 1)]);
+        let state_dependent = (0..<T as SimdValue>::LANES)
+            .map(|i| lanes[i].disturbance.state_dependent_lanes() << i)
+            .fold(0, |a, b| a | b);
+        let params = LoopParams {
+            chaser: BodyParams::gather(|i| lanes[i].chaser),
+            target: BodyParams::gather(|i| lanes[i].target),
+            p_t_t: gather_vector(|i| lanes[i].docking_offset_t_m),
+            state_dependent,
+        };
+        Self { scenarios: lanes, params, controller, harmonics: HarmonicMemo::default() }
+    }
+
+    /// The scenario flown on lane `lane`.
+    pub fn scenario(&self, lane: usize) -> &'a Scenario {
+        self.scenarios[lane]
+    }
+
+    /// [m] The docking offsets `p_t`, target frame, on lanes.
+    pub fn docking_offset(&self) -> &Vector3<T> {
+        &self.params.p_t_t
+    }
+
     /// The measurement of Assumption 2 taken from the truth state.
     #[inline]
-    pub fn measure(t_s: f64, chaser: &BodyState, e: &RelativeErrors) -> Measurement {
+    pub fn measure(t_s: f64, chaser: &BodyState<T>, e: &RelativeErrors<T>) -> Measurement<T> {
         Measurement {
             t_s,
             r_b: chaser.r_b,
@@ -210,35 +280,68 @@ impl<C: Controller> ClosedLoop<'_, C> {
         }
     }
 
-    pub fn initial_state(&self) -> LoopState<C::Adaptive> {
+    pub fn initial_state(&self) -> LoopState<C::Adaptive, T> {
         LoopState {
-            chaser: self.scenario.chaser0,
-            target: self.scenario.target0,
+            chaser: BodyState::gather(|i| self.scenarios[i].chaser0),
+            target: BodyState::gather(|i| self.scenarios[i].target0),
             adaptive: self.controller.initial(),
             effort: Vector3::zeros(),
         }
     }
+
+    /// The disturbance harmonics of every lane at `t_s` (libm `sin_cos`, lane by lane).
+    #[inline]
+    fn harmonics_at(&self, t_s: f64) -> Wrenches<T> {
+        let each: [Wrenches<f64>; MAX_LANES] = std::array::from_fn(|i| {
+            if i < <T as SimdValue>::LANES { self.scenarios[i].disturbance.harmonics(t_s) } else { Default::default() }
+        });
+        (gather_vector(|i| each[i].0), gather_vector(|i| each[i].1))
+    }
 }
 
-impl<C: Controller> Ode for ClosedLoop<'_, C> {
-    type State = LoopState<C::Adaptive>;
-    type Aux = LoopAux;
+/// The vector whose lane `i` is `each(i)`.
+#[inline]
+fn gather_vector<T: Real>(each: impl Fn(usize) -> Vector3<f64>) -> Vector3<T> {
+    Vector3::from_fn(|r, _| T::from_lanes(|i| each(i)[r]))
+}
+
+/// Lane `i` of a vector.
+#[inline]
+fn lane_vector<T: Real>(v: &Vector3<T>, i: usize) -> Vector3<f64> {
+    Vector3::new(v.x.lane(i), v.y.lane(i), v.z.lane(i))
+}
+
+/// Lane `i` of the errors.
+fn lane_errors<T: Real>(e: &RelativeErrors<T>, i: usize) -> RelativeErrors<f64> {
+    RelativeErrors {
+        q_e: Quaternion::from(e.q_e.coords.map(|x| x.lane(i))),
+        n: Matrix3::from_fn(|r, k| e.n[(r, k)].lane(i)),
+        r_e: lane_vector(&e.r_e, i),
+        w_e: lane_vector(&e.w_e, i),
+        v_e: lane_vector(&e.v_e, i),
+    }
+}
+
+impl<C: Controller<T>, T: Real> Ode for ClosedLoop<'_, C, T> {
+    type State = LoopState<C::Adaptive, T>;
+    type Aux = LoopAux<T>;
 
     #[inline]
-    fn deriv(&self, t: f64, x: &Self::State) -> (Self::State, LoopAux) {
-        let sc = self.scenario;
-        let errors = relative_errors(&x.chaser, &x.target, &sc.docking_offset_t_m);
+    fn deriv(&self, t: f64, x: &Self::State) -> (Self::State, LoopAux<T>) {
+        let p = &self.params;
+        let errors = relative_errors(&x.chaser, &x.target, &p.p_t_t);
         let meas = Self::measure(t, &x.chaser, &errors);
         let (wrench, a_dot) = self.controller.command(&meas, &x.adaptive);
-        let harmonics = self.harmonics.get(t, || sc.disturbance.harmonics(t));
-        let (d_f, d_tau) = sc.disturbance.scaled(harmonics, &x.chaser.v_b, &x.chaser.w_b);
+        let harmonics = self.harmonics.get(t, || self.harmonics_at(t));
+        let (d_f, d_tau) = scaled_lanes(p.state_dependent, harmonics, &x.chaser.v_b, &x.chaser.w_b);
         let f_norm = wrench.f_b.norm();
         let tau_norm = wrench.tau_b.norm();
+        let zero = Vector3::zeros();
         let dx = LoopState {
-            chaser: body_derivative(&sc.chaser, &x.chaser, &(wrench.f_b + d_f), &(wrench.tau_b + d_tau)),
-            target: body_derivative(&sc.target, &x.target, &Vector3::zeros(), &Vector3::zeros()),
+            chaser: body_derivative(&p.chaser, &x.chaser, &(wrench.f_b + d_f), &(wrench.tau_b + d_tau)),
+            target: body_derivative(&p.target, &x.target, &zero, &zero),
             adaptive: a_dot,
-            effort: Vector3::new(f_norm, tau_norm, f_norm / sc.chaser.mass_kg),
+            effort: Vector3::new(f_norm, tau_norm, f_norm / p.chaser.mass_kg),
         };
         (dx, LoopAux { errors, wrench, f_norm_n: f_norm, tau_norm_nm: tau_norm })
     }
@@ -342,7 +445,7 @@ pub fn fly_observed<O: Observer>(
 ) -> RunRecord {
     let p_t = scenario.docking_offset_t_m;
     let kind = spec.kind();
-    let (status, metrics) = match *spec {
+    let [(status, metrics), ..] = match *spec {
         ControllerSpec::Aft { gains, initial } => {
             integrate_loop(ClosedLoop::new(scenario, Aft::new(gains, initial, p_t)), kind, opts, obs)
         }
@@ -350,19 +453,51 @@ pub fn fly_observed<O: Observer>(
             integrate_loop(ClosedLoop::new(scenario, PdHinf::new(gains)), kind, opts, obs)
         }
     };
-    RunRecord { run, controller: spec.kind(), status, metrics }
+    RunRecord { run, controller: kind, status, metrics }
 }
 
-fn divergence(x_finite: bool, e: &RelativeErrors, opts: &SimOptions) -> Option<String> {
+/// Number of scenarios a lane group flies in lockstep.
+pub const LANE_GROUP: usize = 4;
+
+/// Fly up to [`LANE_GROUP`] scenarios with the same `spec` in lockstep, one per SIMD lane
+/// ([`WideF64x4`]), and score each. Every lane performs the operations of [`fly`] on its
+/// scenario (arithmetic on all lanes at once, transcendentals lane by lane through the
+/// same libm), so each record is bit for bit the record [`fly`] returns. A lane that
+/// diverges is recorded and then held at its initial state (masked) while the others fly
+/// on. Fewer than four scenarios are padded with copies of the first, whose results are
+/// dropped.
+///
+/// # Panics
+/// If `runs` is empty or holds more than [`LANE_GROUP`] scenarios.
+pub fn fly_lanes(runs: &[(u64, &Scenario)], spec: &ControllerSpec, opts: &SimOptions) -> Vec<RunRecord> {
+    assert!(!runs.is_empty() && runs.len() <= LANE_GROUP, "1..={LANE_GROUP} scenarios per lane group");
+    let lanes: [&Scenario; LANE_GROUP] = std::array::from_fn(|i| runs.get(i).unwrap_or(&runs[0]).1);
+    let kind = spec.kind();
+    let results = match *spec {
+        ControllerSpec::Aft { gains, initial } => {
+            let p_t = gather_vector::<WideF64x4>(|i| lanes[i].docking_offset_t_m);
+            integrate_loop(ClosedLoop::gather(&lanes, Aft::new(gains, initial, p_t)), kind, opts, &mut NoTrace)
+        }
+        ControllerSpec::PdHinf { gains } => {
+            integrate_loop(ClosedLoop::<_, WideF64x4>::gather(&lanes, PdHinf::new(gains)), kind, opts, &mut NoTrace)
+        }
+    };
+    runs.iter()
+        .zip(results)
+        .map(|(&(run, _), (status, metrics))| RunRecord { run, controller: kind, status, metrics })
+        .collect()
+}
+
+/// The divergence check of one lane: the state's finiteness and the sanity bounds on the
+/// error norms `[|r_e|, |v_e|, |w_e|]`.
+fn divergence(x_finite: bool, norms: [f64; 3], opts: &SimOptions) -> Option<String> {
     let b = &opts.divergence;
     if !x_finite {
         return Some("non-finite state".into());
     }
-    for (name, value, bound, unit) in [
-        ("|r_e|", e.r_e.norm(), b.r_e_m, "m"),
-        ("|v_e|", e.v_e.norm(), b.v_e_m_s, "m/s"),
-        ("|w_e|", e.w_e.norm(), b.w_e_rad_s, "rad/s"),
-    ] {
+    for ((name, bound, unit), value) in
+        [("|r_e|", b.r_e_m, "m"), ("|v_e|", b.v_e_m_s, "m/s"), ("|w_e|", b.w_e_rad_s, "rad/s")].into_iter().zip(norms)
+    {
         if value.is_nan() || value > bound {
             return Some(format!("{name} = {value:.4e} {unit} exceeds the sanity bound {bound:e} {unit}"));
         }
@@ -370,51 +505,92 @@ fn divergence(x_finite: bool, e: &RelativeErrors, opts: &SimOptions) -> Option<S
     None
 }
 
-fn integrate_loop<C: Controller, O: Observer>(
-    sys: ClosedLoop<'_, C>,
+/// The outcome of one lane.
+type LaneResult = (RunStatus, Option<RunMetrics>);
+
+/// Fly the loop over the horizon and score every lane; entries past `<T as SimdValue>::LANES` are
+/// unused. The observer sees every lane that is still flying.
+fn integrate_loop<C: Controller<T>, T: Real, O: Observer>(
+    sys: ClosedLoop<'_, C, T>,
     kind: ControllerKind,
     opts: &SimOptions,
     obs: &mut O,
-) -> (RunStatus, Option<RunMetrics>) {
+) -> [LaneResult; MAX_LANES] {
     let h = opts.step_s;
     let n = opts.steps();
     let window_start = opts.horizon_s - opts.final_window_s - 1e-9 * h;
     let b = &opts.bands;
-    let mut observers = [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s].map(|band| ErrorObserver::new(band, window_start));
-    let (mut f_peak, mut tau_peak) = (0.0f64, 0.0f64);
-    let mut x = sys.initial_state();
+    let new_observers = || [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s].map(|band| ErrorObserver::new(band, window_start));
+    let mut observers: [_; MAX_LANES] = std::array::from_fn(|_| new_observers());
+    let (mut f_peak, mut tau_peak) = ([0.0f64; MAX_LANES], [0.0f64; MAX_LANES]);
+    let mut diverged: [Option<RunStatus>; MAX_LANES] = Default::default();
+    let all = all_lanes(<T as SimdValue>::LANES);
+    let mut flying = all;
+    let x0 = sys.initial_state();
+    // What a diverged lane is held at: its initial state, or a state at rest where even
+    // that is not finite.
+    let rest = LoopState {
+        chaser: BodyState::rest(),
+        target: BodyState::rest(),
+        adaptive: sys.controller.initial(),
+        effort: Vector3::zeros(),
+    };
+    let hold = x0.blend(x0.finite_lanes(), &rest);
+    let mut x = x0;
     for k in 0..=n {
         let t = k as f64 * h;
         let (k1, aux) = sys.deriv(t, &x);
-        if let Some(reason) = divergence(x.is_finite() && k1.is_finite(), &aux.errors, opts) {
-            return (RunStatus::Diverged { at_s: t, reason }, None);
-        }
+        let finite = x.finite_lanes() & k1.finite_lanes();
         let e = &aux.errors;
-        for (o, v) in observers.iter_mut().zip([e.q_e.imag(), e.w_e, e.r_e, e.v_e]) {
-            o.sample(t, &v);
+        let norms = [e.r_e.norm(), e.v_e.norm(), e.w_e.norm()];
+        for i in 0..<T as SimdValue>::LANES {
+            if flying >> i & 1 == 0 {
+                continue;
+            }
+            if let Some(reason) = divergence(finite >> i & 1 == 1, norms.map(|v| v.lane(i)), opts) {
+                diverged[i] = Some(RunStatus::Diverged { at_s: t, reason });
+                flying &= !(1 << i);
+                continue;
+            }
+            for (o, v) in observers[i].iter_mut().zip([e.q_e.imag(), e.w_e, e.r_e, e.v_e]) {
+                o.sample(t, &lane_vector(&v, i));
+            }
+            f_peak[i] = f_peak[i].max(aux.f_norm_n.lane(i));
+            tau_peak[i] = tau_peak[i].max(aux.tau_norm_nm.lane(i));
+            if obs.wants(k) {
+                let diagnostics = sys.controller.diagnostics(t, &x.adaptive, i);
+                let wrench = Wrench { f_b: lane_vector(&aux.wrench.f_b, i), tau_b: lane_vector(&aux.wrench.tau_b, i) };
+                let errors = lane_errors(e, i);
+                obs.sample(kind, &Sample { t_s: t, step: k, errors: &errors, wrench: &wrench, diagnostics });
+            }
         }
-        f_peak = f_peak.max(aux.f_norm_n);
-        tau_peak = tau_peak.max(aux.tau_norm_nm);
-        if obs.wants(k) {
-            let diagnostics = sys.controller.diagnostics(t, &x.adaptive);
-            obs.sample(kind, &Sample { t_s: t, step: k, errors: e, wrench: &aux.wrench, diagnostics });
-        }
-        if k == n {
+        if flying == 0 || k == n {
             break;
         }
         x = rk4_step(&sys, t, &x, &k1, h);
+        if flying != all {
+            // A diverged lane is held at a finite state, so that it never carries inf or
+            // NaN through the instructions its neighbours share.
+            x = x.blend(flying, &hold);
+        }
     }
-    let metrics = RunMetrics {
-        errors: observers.map(|o| o.finish()),
-        effort: EffortSummary {
-            force_impulse_ns: x.effort.x,
-            torque_impulse_nms: x.effort.y,
-            force_peak_n: f_peak,
-            torque_peak_nm: tau_peak,
-            delta_v_m_s: x.effort.z,
-        },
-    };
-    (RunStatus::Ok, Some(metrics))
+    std::array::from_fn(|i| match diverged[i].take() {
+        Some(status) => (status, None),
+        None if i >= <T as SimdValue>::LANES => (RunStatus::Ok, None),
+        None => {
+            let metrics = RunMetrics {
+                errors: observers[i].clone().map(|o| o.finish()),
+                effort: EffortSummary {
+                    force_impulse_ns: x.effort.x.lane(i),
+                    torque_impulse_nms: x.effort.y.lane(i),
+                    force_peak_n: f_peak[i],
+                    torque_peak_nm: tau_peak[i],
+                    delta_v_m_s: x.effort.z.lane(i),
+                },
+            };
+            (RunStatus::Ok, Some(metrics))
+        }
+    })
 }
 
 #[cfg(test)]

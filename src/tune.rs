@@ -23,11 +23,12 @@
 //!   in one (both are minimised).
 
 use crate::Error;
-use crate::campaign::{fly_one, progress_bar_of};
+use crate::campaign::{fly_one_group, progress_bar_of};
 use crate::config::tune::{GainSpace, Search, StatRef, TuneSpec};
 use crate::control::ControllerSpec;
 use crate::gates::{self, OVER_EXISTING_VALUES, Verdict};
 use crate::sampling::stream;
+use crate::sim::LANE_GROUP;
 use crate::sink::{OutputDir, RunRow, RunsWriter, runs_frame};
 use crate::summary::{Side, SummaryTable, statistics_of};
 use polars::prelude::*;
@@ -380,12 +381,17 @@ pub fn run(file: &Path, opts: &TuneOptions) -> Result<TuneOutcome, Error> {
         let items: Vec<(u32, u64)> =
             alive.iter().flat_map(|&c| (sides[c as usize].len() as u64..n).map(move |r| (c, r))).collect();
         for chunk in items.chunks(CHUNK_ITEMS) {
-            let rows: Vec<(u32, RunRow)> = chunk
+            // Lane groups: up to four consecutive items of one candidate.
+            let groups: Vec<&[(u32, u64)]> =
+                chunk.chunk_by(|a, b| a.0 == b.0).flat_map(|same| same.chunks(LANE_GROUP)).collect();
+            let rows: Vec<(u32, RunRow)> = groups
                 .par_iter()
-                .map(|&(c, run)| {
-                    let row = fly_one(&tune.base, run, &candidates[c as usize].spec);
-                    progress.inc(1);
-                    (c, row)
+                .flat_map_iter(|group| {
+                    let c = group[0].0;
+                    let runs: Vec<u64> = group.iter().map(|item| item.1).collect();
+                    let rows = fly_one_group(&tune.base, &runs, &candidates[c as usize].spec);
+                    progress.inc(group.len() as u64);
+                    rows.into_iter().map(move |row| (c, row))
                 })
                 .collect();
             for (c, row) in &rows {

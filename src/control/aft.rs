@@ -3,6 +3,7 @@
 use super::{Controller, GainViolation, Measurement, N_ESTIMATES, Wrench};
 use crate::dynamics::quat::{l_matrix, sig, skew, tanh_vec};
 use crate::integrate::RK4_REAL_AXIS_LIMIT;
+use crate::lanes::{Real, c};
 use nalgebra::{Matrix3x6, SVector, Vector3};
 
 /// Gains of the AFT controller (eqs. 23-30), named as in the paper. `Default` is the
@@ -203,23 +204,23 @@ pub struct AftInitialEstimates {
 /// The AFT controller. Its adaptive state is
 /// `[theta_hat (6), m_hat, vartheta_hat, eta_hat, c1_hat, c2_hat]`.
 #[derive(Debug, Clone, Copy)]
-pub struct Aft {
+pub struct Aft<T = f64> {
     g: AftGains,
     initial: AftInitialEstimates,
-    /// [m] docking offset `p_t`, target frame (known to the chaser)
-    p_t_t: Vector3<f64>,
+    /// [m] docking offset `p_t`, target frame (known to the chaser), per lane
+    p_t_t: Vector3<T>,
     /// [m] `|p_t|`, precomputed
-    p_t_norm: f64,
+    p_t_norm: T,
 }
 
-impl Aft {
-    pub fn new(gains: AftGains, initial: AftInitialEstimates, p_t_t: Vector3<f64>) -> Self {
+impl<T: Real> Aft<T> {
+    pub fn new(gains: AftGains, initial: AftInitialEstimates, p_t_t: Vector3<T>) -> Self {
         Self { g: gains, initial, p_t_t, p_t_norm: p_t_t.norm() }
     }
 
     /// The self-adjustment function `chi = 1 + sigma1 - exp(-sigma2 t)`, with the sign of
     /// the exponent corrected (NOTES typo 2) so that `sigma1 <= chi <= 1 + sigma1`
-    /// (Remark 1).
+    /// (Remark 1). One `exp` per evaluation, shared by every lane (same `t`, same gains).
     #[inline]
     pub fn chi(&self, t_s: f64) -> f64 {
         1.0 + self.g.sigma1 - (-self.g.sigma2 * t_s).exp()
@@ -227,29 +228,26 @@ impl Aft {
 
     /// The regressor `Y = -w^x L(w) - L(w^x w_e)` of eq. (23).
     #[inline]
-    pub fn regressor(w_b: &Vector3<f64>, w_e: &Vector3<f64>) -> Matrix3x6<f64> {
+    pub fn regressor(w_b: &Vector3<T>, w_e: &Vector3<T>) -> Matrix3x6<T> {
         -skew(w_b) * l_matrix(w_b) - l_matrix(&w_b.cross(w_e))
     }
 }
 
-impl Controller for Aft {
-    type Adaptive = SVector<f64, N_ESTIMATES>;
+impl<T: Real> Controller<T> for Aft<T> {
+    type Adaptive = SVector<T, N_ESTIMATES>;
 
     fn initial(&self) -> Self::Adaptive {
         let i = &self.initial;
-        let mut a = SVector::<f64, N_ESTIMATES>::zeros();
-        a.fixed_rows_mut::<6>(0).copy_from_slice(&i.theta_hat);
-        a[6] = i.m_hat;
-        a[7] = i.vartheta_hat;
-        a[8] = i.eta_hat;
-        a[9] = i.c1_hat;
-        a[10] = i.c2_hat;
-        a
+        let t = &i.theta_hat;
+        let values = [t[0], t[1], t[2], t[3], t[4], t[5], i.m_hat, i.vartheta_hat, i.eta_hat, i.c1_hat, i.c2_hat];
+        SVector::<T, N_ESTIMATES>::from_fn(|r, _| c(values[r]))
     }
 
     /// Eqs. (23)-(30).
-    fn command(&self, m: &Measurement, a: &Self::Adaptive) -> (Wrench, Self::Adaptive) {
+    fn command(&self, m: &Measurement<T>, a: &Self::Adaptive) -> (Wrench<T>, Self::Adaptive) {
         let g = &self.g;
+        let k = c::<T>;
+        let one = T::one();
         let (w, w_e, v_e) = (&m.w_b, &m.w_e, &m.v_e);
         let (q_e, s_e) = (m.q_e.imag(), m.q_e.w);
         let theta_hat = a.fixed_rows::<6>(0);
@@ -263,39 +261,39 @@ impl Controller for Aft {
         // (w - w_e)^x (w - w_e)^x N p_t
         let centripetal = w_rel.cross(&w_rel.cross(&(n * self.p_t_t)));
         let y = Self::regressor(w, w_e);
-        let psi1 = 1.0 + w.norm_squared();
-        let psi2 = 1.0 + m.v_b.norm_squared();
-        let eps3 = g.eps4 / (1.0 + psi1);
-        let eps7 = g.eps8 / (1.0 + psi2);
+        let psi1 = one + w.norm_squared();
+        let psi2 = one + m.v_b.norm_squared();
+        let eps3 = k(g.eps4) / (one + psi1);
+        let eps7 = k(g.eps8) / (one + psi2);
         let (w_e_norm, v_e_norm) = (w_e.norm(), v_e.norm());
         let tanh_w = tanh_vec(w_e, g.beta2);
         let tanh_v = tanh_vec(v_e, g.beta5);
 
         // eq. (23); (q_e^x + s_e I)^T q_e = s_e q_e.
-        let tau_b = -q_e * (g.k1 * s_e)
-            - sig(w_e, g.alpha) * (self.chi(m.t_s) * g.k2)
+        let tau_b = -q_e * (k(g.k1) * s_e)
+            - sig(w_e, g.alpha) * k(self.chi(m.t_s) * g.k2)
             - y * theta_hat
             - tanh_w * (vartheta_hat * w_rel_sq)
             - w_e * (c1_hat * psi1 / (w_e_norm + eps3));
         // eq. (24)
-        let f_b = -m.r_e * g.rho1 - sig(v_e, g.alpha) * g.k3 - v_e * g.k4 + centripetal * m_hat
+        let f_b = -m.r_e * k(g.rho1) - sig(v_e, g.alpha) * k(g.k3) - v_e * k(g.k4) + centripetal * m_hat
             - tanh_v * (eta_hat * self.p_t_norm * w_rel_sq)
             - v_e * (c2_hat * psi2 / (v_e_norm + eps7));
 
         // eqs. (25)-(30)
-        let theta_dot = (y.transpose() * w_e - theta_hat * g.b2) * g.b1;
-        let mut a_dot = SVector::<f64, N_ESTIMATES>::zeros();
+        let theta_dot = (y.transpose() * w_e - theta_hat * k(g.b2)) * k(g.b1);
+        let mut a_dot = SVector::<T, N_ESTIMATES>::zeros();
         a_dot.fixed_rows_mut::<6>(0).copy_from(&theta_dot);
-        a_dot[6] = -g.delta1 * v_e.dot(&centripetal) - g.delta1 * g.delta2 * m_hat;
-        a_dot[7] = g.beta1 * (w_rel_sq * w_e.dot(&tanh_w) - g.beta3 * vartheta_hat);
-        a_dot[8] = g.beta4 * (self.p_t_norm * w_rel_sq * v_e.dot(&tanh_v) - g.beta6 * eta_hat);
-        a_dot[9] = -g.eps1 * c1_hat + g.eps2 * w_e_norm * w_e_norm * psi1 / (w_e_norm + eps3);
-        a_dot[10] = -g.eps5 * c2_hat + g.eps6 * v_e_norm * v_e_norm * psi2 / (v_e_norm + eps7);
+        a_dot[6] = k(-g.delta1) * v_e.dot(&centripetal) - k(g.delta1 * g.delta2) * m_hat;
+        a_dot[7] = k(g.beta1) * (w_rel_sq * w_e.dot(&tanh_w) - k(g.beta3) * vartheta_hat);
+        a_dot[8] = k(g.beta4) * (self.p_t_norm * w_rel_sq * v_e.dot(&tanh_v) - k(g.beta6) * eta_hat);
+        a_dot[9] = k(-g.eps1) * c1_hat + k(g.eps2) * w_e_norm * w_e_norm * psi1 / (w_e_norm + eps3);
+        a_dot[10] = k(-g.eps5) * c2_hat + k(g.eps6) * v_e_norm * v_e_norm * psi2 / (v_e_norm + eps7);
         (Wrench { f_b, tau_b }, a_dot)
     }
 
-    fn diagnostics(&self, t_s: f64, a: &Self::Adaptive) -> Option<(f64, [f64; N_ESTIMATES])> {
-        Some((self.chi(t_s), a.as_slice().try_into().expect("11 estimates")))
+    fn diagnostics(&self, t_s: f64, a: &Self::Adaptive, lane: usize) -> Option<(f64, [f64; N_ESTIMATES])> {
+        Some((self.chi(t_s), std::array::from_fn(|r| a[r].lane(lane))))
     }
 }
 
@@ -341,7 +339,7 @@ mod tests {
 
     #[test]
     fn chi_obeys_remark_1() {
-        let aft = Aft::new(AftGains::default(), Default::default(), Vector3::zeros());
+        let aft = Aft::<f64>::new(AftGains::default(), Default::default(), Vector3::zeros());
         assert!((aft.chi(0.0) - 0.03).abs() < 1e-15);
         let mut prev = aft.chi(0.0);
         for k in 1..1000 {
@@ -360,7 +358,7 @@ mod tests {
             (Vector3::new(0.2, -0.1, 0.4), Vector3::new(0.05, 0.3, -0.2)),
             (Vector3::new(-1.0, 2.0, 0.5), Vector3::new(0.0, -0.7, 1.1)),
         ] {
-            let lhs = Aft::regressor(&w, &w_e) * j.theta();
+            let lhs = Aft::<f64>::regressor(&w, &w_e) * j.theta();
             let rhs = -w.cross(&(j.matrix() * w)) - j.matrix() * w.cross(&w_e);
             assert!((lhs - rhs).norm() < 1e-12);
         }

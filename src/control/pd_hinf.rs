@@ -2,6 +2,7 @@
 
 use super::{Controller, GainViolation, Measurement, Wrench};
 use crate::dynamics::quat::skew;
+use crate::lanes::{Real, c};
 use nalgebra::{Matrix3, SVector};
 
 /// Gains of the PD-type H-infinity controller
@@ -89,19 +90,22 @@ impl PdHinf {
     }
 }
 
-impl Controller for PdHinf {
-    type Adaptive = SVector<f64, 0>;
+impl<T: Real> Controller<T> for PdHinf {
+    type Adaptive = SVector<T, 0>;
 
     fn initial(&self) -> Self::Adaptive {
         SVector::zeros()
     }
 
-    fn command(&self, m: &Measurement, _a: &Self::Adaptive) -> (Wrench, Self::Adaptive) {
+    fn command(&self, m: &Measurement<T>, _a: &Self::Adaptive) -> (Wrench<T>, Self::Adaptive) {
         let g = &self.g;
         let (q_e, s_e) = (m.q_e.imag(), m.q_e.w);
-        let k_qe = (Matrix3::identity() * s_e - skew(&q_e)) * g.kp2 + Matrix3::identity() * (g.kp3 * (1.0 - s_e));
-        let wrench =
-            Wrench { f_b: -(m.r_e * g.kp1 + m.v_e * g.kd1) / g.a2, tau_b: -(k_qe * q_e + m.w_e * g.kd2) / g.b3 };
+        let k_qe = (Matrix3::identity() * s_e - skew(&q_e)) * c::<T>(g.kp2)
+            + Matrix3::identity() * (c::<T>(g.kp3) * (T::one() - s_e));
+        let wrench = Wrench {
+            f_b: -(m.r_e * c::<T>(g.kp1) + m.v_e * c::<T>(g.kd1)) / c::<T>(g.a2),
+            tau_b: -(k_qe * q_e + m.w_e * c::<T>(g.kd2)) / c::<T>(g.b3),
+        };
         (wrench, SVector::zeros())
     }
 }
@@ -129,7 +133,7 @@ mod tests {
             v_e: Vector3::new(-1.0, 0.0, 0.5),
             w_e: Vector3::new(0.1, 0.2, 0.3),
         };
-        let (w, _) = PdHinf::new(g).command(&m, &SVector::zeros());
+        let (w, _) = Controller::<f64>::command(&PdHinf::new(g), &m, &SVector::zeros());
         let s = q_e.w;
         let expect_tau = -(q_e.imag() * (700.0 * s + 50.0 * (1.0 - s)) + m.w_e * 300.0);
         assert!((w.tau_b - expect_tau).norm() < 1e-12);

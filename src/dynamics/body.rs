@@ -1,6 +1,7 @@
 //! The two rigid bodies of the truth model, eqs. (1)-(8).
 
 use super::quat::kinematics;
+use crate::lanes::{Real, c};
 use nalgebra::{Matrix3, Quaternion, Vector3, Vector6};
 
 /// Why a 3x3 matrix is not the inertia tensor of a rigid body.
@@ -73,23 +74,25 @@ impl Inertia {
 }
 
 /// The state of one rigid body, in the paper's mixed convention (NOTES): the inertial
-/// position and velocity of the mass centre are written in the body's own frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BodyState {
+/// position and velocity of the mass centre are written in the body's own frame. `T` is
+/// `f64` for one scenario, or a lane type carrying several (`crate::lanes`).
+#[derive(Debug, Clone, Copy)]
+pub struct BodyState<T = f64> {
     /// [m] inertial position of the mass centre, body-frame components (`r` or `r_t`)
-    pub r_b: Vector3<f64>,
+    pub r_b: Vector3<T>,
     /// [m/s] inertial velocity of the mass centre, body-frame components (`v` or `v_t`)
-    pub v_b: Vector3<f64>,
+    pub v_b: Vector3<T>,
     /// [-] attitude, body to inertial, scalar-last unit quaternion (`[q, s]`)
-    pub q_bi: Quaternion<f64>,
+    pub q_bi: Quaternion<T>,
     /// [rad/s] body rate relative to inertial, body frame (`w` or `w_t`)
-    pub w_b: Vector3<f64>,
+    pub w_b: Vector3<T>,
 }
 
-impl BodyState {
+impl<T: Real> BodyState<T> {
     /// `self + h d`, component-wise (used by the integrator's stages).
     #[inline]
     pub fn add_scaled(&self, d: &Self, h: f64) -> Self {
+        let h = c::<T>(h);
         Self {
             r_b: self.r_b + d.r_b * h,
             v_b: self.v_b + d.v_b * h,
@@ -98,12 +101,57 @@ impl BodyState {
         }
     }
 
-    /// True when every component is finite. Branch-free: `x * 0` is 0 for a finite `x`
-    /// and NaN for an infinite or NaN one, so the sum is 0 exactly when all are finite
-    /// (a chained iterator with an early exit cost 9% of a run's instructions).
+    /// Bit `i` set where every component of lane `i` is finite. Branch-free: `x * 0` is 0
+    /// for a finite `x` and NaN for an infinite or NaN one, so the sum is 0 exactly when
+    /// all are finite (a chained iterator with an early exit cost 9% of a run's
+    /// instructions).
+    #[inline]
+    pub fn finite_lanes(&self) -> u32 {
+        let z = T::zero();
+        ((self.r_b * z).sum() + (self.v_b * z).sum() + (self.q_bi.coords * z).sum() + (self.w_b * z).sum()).zero_lanes()
+    }
+
+    /// Lane `i` from `self` where bit `i` of `mask` is set, else from `other`.
+    #[inline]
+    pub fn blend(&self, mask: u32, other: &Self) -> Self {
+        let b = |a: T, o: T| T::blend(mask, a, o);
+        Self {
+            r_b: self.r_b.zip_map(&other.r_b, b),
+            v_b: self.v_b.zip_map(&other.v_b, b),
+            q_bi: Quaternion::from(self.q_bi.coords.zip_map(&other.q_bi.coords, b)),
+            w_b: self.w_b.zip_map(&other.w_b, b),
+        }
+    }
+
+    /// At rest at the origin, attitude the identity (on every lane).
+    pub fn rest() -> Self {
+        Self { r_b: Vector3::zeros(), v_b: Vector3::zeros(), q_bi: Quaternion::identity(), w_b: Vector3::zeros() }
+    }
+
+    /// The states of `T::LANES` bodies, lane `i` from `each(i)`.
+    pub fn gather(each: impl Fn(usize) -> BodyState<f64>) -> Self {
+        let v =
+            |f: &dyn Fn(&BodyState<f64>) -> Vector3<f64>| Vector3::from_fn(|r, _| T::from_lanes(|i| f(&each(i))[r]));
+        Self {
+            r_b: v(&|b| b.r_b),
+            v_b: v(&|b| b.v_b),
+            q_bi: Quaternion::from(nalgebra::Vector4::from_fn(|r, _| T::from_lanes(|i| each(i).q_bi.coords[r]))),
+            w_b: v(&|b| b.w_b),
+        }
+    }
+}
+
+impl PartialEq for BodyState<f64> {
+    fn eq(&self, o: &Self) -> bool {
+        self.r_b == o.r_b && self.v_b == o.v_b && self.q_bi == o.q_bi && self.w_b == o.w_b
+    }
+}
+
+impl BodyState<f64> {
+    /// True when every component is finite.
     #[inline]
     pub fn is_finite(&self) -> bool {
-        (self.r_b * 0.0).sum() + (self.v_b * 0.0).sum() + (self.q_bi.coords * 0.0).sum() + (self.w_b * 0.0).sum() == 0.0
+        self.finite_lanes() == 1
     }
 }
 
@@ -116,18 +164,48 @@ pub struct MassProperties {
     pub inertia: Inertia,
 }
 
+/// What the equations of motion of one body use of its mass properties, on lanes: the
+/// mass, the inertia and its inverse (precomputed once per run).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyParams<T = f64> {
+    /// [kg] mass
+    pub mass_kg: T,
+    /// [kg m^2] inertia about the mass centre, body frame
+    pub j: Matrix3<T>,
+    /// [1/(kg m^2)] its inverse
+    pub j_inv: Matrix3<T>,
+}
+
+impl<T: Real> BodyParams<T> {
+    /// The parameters of `T::LANES` bodies, lane `i` from `each(i)`.
+    pub fn gather(each: impl Fn(usize) -> MassProperties) -> Self {
+        let m = |f: &dyn Fn(&MassProperties) -> Matrix3<f64>| {
+            Matrix3::from_fn(|r, k| T::from_lanes(|i| f(&each(i))[(r, k)]))
+        };
+        Self {
+            mass_kg: T::from_lanes(|i| each(i).mass_kg),
+            j: m(&|p| *p.inertia.matrix()),
+            j_inv: m(&|p| *p.inertia.inverse()),
+        }
+    }
+}
+
 /// Rigid-body equations of motion, eqs. (1)-(4) (and, with zero force and torque, the
 /// target's eqs. (5)-(8)). `f_b` [N] and `tau_b` [N m] are the total applied force and
 /// torque in the body frame (control plus disturbance).
 #[inline]
-pub fn body_derivative(mp: &MassProperties, x: &BodyState, f_b: &Vector3<f64>, tau_b: &Vector3<f64>) -> BodyState {
+pub fn body_derivative<T: Real>(
+    p: &BodyParams<T>,
+    x: &BodyState<T>,
+    f_b: &Vector3<T>,
+    tau_b: &Vector3<T>,
+) -> BodyState<T> {
     let w = &x.w_b;
-    let j = mp.inertia.matrix();
     BodyState {
-        r_b: x.v_b - w.cross(&x.r_b),                             // eq. (1)
-        q_bi: kinematics(&x.q_bi, w),                             // eq. (2)
-        v_b: -w.cross(&x.v_b) + f_b / mp.mass_kg,                 // eq. (3)
-        w_b: mp.inertia.inverse() * (-w.cross(&(j * w)) + tau_b), // eq. (4)
+        r_b: x.v_b - w.cross(&x.r_b),                  // eq. (1)
+        q_bi: kinematics(&x.q_bi, w),                  // eq. (2)
+        v_b: -w.cross(&x.v_b) + f_b / p.mass_kg,       // eq. (3)
+        w_b: p.j_inv * (-w.cross(&(p.j * w)) + tau_b), // eq. (4)
     }
 }
 
@@ -144,7 +222,7 @@ pub fn rotational_energy(mp: &MassProperties, x: &BodyState) -> f64 {
 /// Renormalise the attitude quaternion after a step (the integrator does not preserve
 /// the unit norm exactly).
 #[inline]
-pub fn renormalise(x: &mut BodyState) {
+pub fn renormalise<T: Real>(x: &mut BodyState<T>) {
     x.q_bi = x.q_bi.normalize();
 }
 

@@ -1,6 +1,10 @@
 //! The external disturbances of the paper's two simulation cases.
 
+use crate::lanes::Real;
 use nalgebra::Vector3;
+
+/// [N], [N m] The disturbance force and torque (or their harmonics), chaser-body frame.
+pub type Wrenches<T> = (Vector3<T>, Vector3<T>);
 
 /// How a disturbance scales with the chaser state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -61,18 +65,30 @@ impl Disturbance {
     /// [`Disturbance::at`] from the harmonics at the same time: the state-dependent
     /// factors `1 + |v|^2` and `1 + |w|^2` of Case 1, or none for Case 2.
     #[inline]
-    pub fn scaled(
-        &self,
-        (force, torque): (Vector3<f64>, Vector3<f64>),
-        v_b: &Vector3<f64>,
-        w_b: &Vector3<f64>,
-    ) -> (Vector3<f64>, Vector3<f64>) {
-        let (kf, kt) = match self.model {
-            DisturbanceModel::StateDependent => (1.0 + v_b.norm_squared(), 1.0 + w_b.norm_squared()),
-            DisturbanceModel::Bounded => (1.0, 1.0),
-        };
-        (force * kf, torque * kt)
+    pub fn scaled(&self, harmonics: Wrenches<f64>, v_b: &Vector3<f64>, w_b: &Vector3<f64>) -> Wrenches<f64> {
+        scaled_lanes(self.state_dependent_lanes(), harmonics, v_b, w_b)
     }
+
+    /// 1 for Case 1 (the factors depend on the state), 0 for Case 2.
+    #[inline]
+    pub fn state_dependent_lanes(&self) -> u32 {
+        (self.model == DisturbanceModel::StateDependent) as u32
+    }
+}
+
+/// [`Disturbance::scaled`] on lanes: lane `i` is Case 1 where bit `i` of
+/// `state_dependent` is set (factors `1 + |v|^2`, `1 + |w|^2`), Case 2 (factors 1) where not.
+#[inline]
+pub fn scaled_lanes<T: Real>(
+    state_dependent: u32,
+    (force, torque): Wrenches<T>,
+    v_b: &Vector3<T>,
+    w_b: &Vector3<T>,
+) -> Wrenches<T> {
+    let one = T::one();
+    let kf = T::blend(state_dependent, one + v_b.norm_squared(), one);
+    let kt = T::blend(state_dependent, one + w_b.norm_squared(), one);
+    (force * kf, torque * kt)
 }
 
 #[cfg(test)]

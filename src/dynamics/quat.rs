@@ -6,56 +6,61 @@
 //! it is used directly; the rotation matrix is written out from the paper's formula so
 //! that the tests can check it against nalgebra's own as an independent oracle.
 
-use nalgebra::{Matrix3, Quaternion, Vector3};
+use crate::lanes::{Real, c};
+use nalgebra::{Matrix3, Matrix3x6, Quaternion, Vector3};
 
 /// Skew-symmetric cross-product matrix `a^x`, so that `a^x b = a x b`.
 #[inline]
-pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+pub fn skew<T: Real>(a: &Vector3<T>) -> Matrix3<T> {
+    let z = T::zero();
+    Matrix3::new(z, -a.z, a.y, a.z, z, -a.x, -a.y, a.x, z)
 }
 
 /// `R(Q) = (s^2 - q.q) I + 2 q q^T + 2 s q^x`: body-frame components to inertial.
 #[inline]
-pub fn rot_body_to_inertial(q: &Quaternion<f64>) -> Matrix3<f64> {
+pub fn rot_body_to_inertial<T: Real>(q: &Quaternion<T>) -> Matrix3<T> {
     let v = q.imag();
     let s = q.w;
-    Matrix3::identity() * (s * s - v.dot(&v)) + v * v.transpose() * 2.0 + skew(&v) * (2.0 * s)
+    let two = c::<T>(2.0);
+    Matrix3::identity() * (s * s - v.dot(&v)) + v * v.transpose() * two + skew(&v) * (two * s)
 }
 
 /// Attitude kinematics, eqs. (2) and (6): `Q_dot = 1/2 Q (x) [w, 0]`, with `w` the body
 /// rate in the body frame [rad/s].
 #[inline]
-pub fn kinematics(q: &Quaternion<f64>, w_b: &Vector3<f64>) -> Quaternion<f64> {
-    q * Quaternion::from_parts(0.0, *w_b) * 0.5
+pub fn kinematics<T: Real>(q: &Quaternion<T>, w_b: &Vector3<T>) -> Quaternion<T> {
+    q * Quaternion::from_parts(T::zero(), *w_b) * c::<T>(0.5)
 }
 
 /// Attitude error of eq. (13), `Q_e = Q_t^* (x) Q`, with the printed typo fixed: the vector
 /// part is `s_t q - s q_t - q_t^x q` (the paper prints `s_t q - s_t q_t - ...`).
 #[inline]
-pub fn attitude_error(q_ti: &Quaternion<f64>, q_bi: &Quaternion<f64>) -> Quaternion<f64> {
+pub fn attitude_error<T: Real>(q_ti: &Quaternion<T>, q_bi: &Quaternion<T>) -> Quaternion<T> {
     q_ti.conjugate() * q_bi
 }
 
-/// `sig^alpha(b)`: component-wise `sign(b_i) |b_i|^alpha` (paper notation section).
+/// `sig^alpha(b)`: component-wise `sign(b_i) |b_i|^alpha` (paper notation section), libm
+/// `powf` on every lane.
 #[inline]
-pub fn sig(b: &Vector3<f64>, alpha: f64) -> Vector3<f64> {
-    b.map(|x| if x == 0.0 { 0.0 } else { x.signum() * x.abs().powf(alpha) })
+pub fn sig<T: Real>(b: &Vector3<T>, alpha: f64) -> Vector3<T> {
+    b.map(|v| v.per_lane(|x| if x == 0.0 { 0.0 } else { x.signum() * x.abs().powf(alpha) }))
 }
 
-/// Component-wise `tanh(beta b)`.
+/// Component-wise `tanh(beta b)`, libm on every lane.
 #[inline]
-pub fn tanh_vec(b: &Vector3<f64>, beta: f64) -> Vector3<f64> {
-    b.map(|x| (beta * x).tanh())
+pub fn tanh_vec<T: Real>(b: &Vector3<T>, beta: f64) -> Vector3<T> {
+    b.map(|v| v.per_lane(|x| (beta * x).tanh()))
 }
 
 /// The regressor `L(b)` of the notation section, with `L(b) theta = J b` for
 /// `theta = [J11, J22, J33, J23, J13, J12]`.
 #[inline]
-pub fn l_matrix(b: &Vector3<f64>) -> nalgebra::Matrix3x6<f64> {
-    nalgebra::Matrix3x6::new(
-        b.x, 0.0, 0.0, 0.0, b.z, b.y, //
-        0.0, b.y, 0.0, b.z, 0.0, b.x, //
-        0.0, 0.0, b.z, b.y, b.x, 0.0,
+pub fn l_matrix<T: Real>(b: &Vector3<T>) -> Matrix3x6<T> {
+    let z = T::zero();
+    Matrix3x6::new(
+        b.x, z, z, z, b.z, b.y, //
+        z, b.y, z, b.z, z, b.x, //
+        z, z, b.z, b.y, b.x, z,
     )
 }
 

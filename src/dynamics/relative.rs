@@ -3,27 +3,34 @@
 
 use super::body::{BodyState, MassProperties};
 use super::quat::{attitude_error, kinematics, rot_body_to_inertial, skew};
+use crate::lanes::Real;
 use nalgebra::{Matrix3, Quaternion, Vector3};
 
 /// The response errors of eqs. (13)-(16), all in chaser-body components.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RelativeErrors {
+#[derive(Debug, Clone, Copy)]
+pub struct RelativeErrors<T = f64> {
     /// [-] `Q_e = Q_t^* (x) Q`, eq. (13) with the typo fixed; scalar-last
-    pub q_e: Quaternion<f64>,
+    pub q_e: Quaternion<T>,
     /// [-] `N = R(Q_e)^T`: target-frame components to chaser-frame components
-    pub n: Matrix3<f64>,
+    pub n: Matrix3<T>,
     /// [m] `r_e = r - N r_pt`, eq. (14): chaser mass centre minus docking point
-    pub r_e: Vector3<f64>,
+    pub r_e: Vector3<T>,
     /// [rad/s] `w_e = w - N w_t`, eq. (15)
-    pub w_e: Vector3<f64>,
+    pub w_e: Vector3<T>,
     /// [m/s] `v_e = v - N v_pt`, eq. (16)
-    pub v_e: Vector3<f64>,
+    pub v_e: Vector3<T>,
+}
+
+impl PartialEq for RelativeErrors<f64> {
+    fn eq(&self, o: &Self) -> bool {
+        self.q_e == o.q_e && self.n == o.n && self.r_e == o.r_e && self.w_e == o.w_e && self.v_e == o.v_e
+    }
 }
 
 /// Eqs. (9), (10), (13)-(16) from the chaser state, the target state and the docking
 /// offset `p_t_t` [m] (target frame).
 #[inline]
-pub fn relative_errors(chaser: &BodyState, target: &BodyState, p_t_t: &Vector3<f64>) -> RelativeErrors {
+pub fn relative_errors<T: Real>(chaser: &BodyState<T>, target: &BodyState<T>, p_t_t: &Vector3<T>) -> RelativeErrors<T> {
     let q_e = attitude_error(&target.q_bi, &chaser.q_bi);
     let n = rot_body_to_inertial(&q_e).transpose();
     let r_pt = p_t_t + target.r_b; // eq. (9)

@@ -6,5 +6,6 @@ mod config;
 mod durable;
 mod figures;
 mod hardened;
+mod lanes;
 mod physics;
 mod tune;

@@ -52,7 +52,7 @@ fn errors_at<C: prox_mc::control::Controller>(
         let (k1, _) = sys.deriv(tk, &y);
         y = rk4_step(sys, tk, &y, &k1, h);
     }
-    relative_errors(&y.chaser, &y.target, &sys.scenario.docking_offset_t_m)
+    relative_errors(&y.chaser, &y.target, sys.docking_offset())
 }
 
 fn rel(a: f64, b: f64) -> f64 {
