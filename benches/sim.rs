@@ -16,8 +16,8 @@
 //!   (`*_scalar`: the same runs one by one); criterion's throughput is pairs per second;
 //! - `four_runs/*`: four robustness scenarios per controller, one by one and as one lane
 //!   group;
-//! - `transcendental/*`: four values of `sig^alpha` and of `tanh` by libm, one at a time,
-//!   against one four-lane call of `prox_mc::lanes`.
+//! - `transcendental/*`: four values of `sig^alpha` and of `tanh` by libm and by the
+//!   kernels of `prox_mc::transcendental` one at a time, and by one four-lane call.
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use prox_mc::campaign::{fly_group, fly_run};
@@ -133,16 +133,21 @@ fn lanes(c: &mut Criterion) {
 }
 
 fn transcendental(c: &mut Criterion) {
-    use prox_mc::lanes::{sig_alpha, tanh_scaled};
-    use wide::f64x4;
+    use prox_mc::lanes::{Real, WideF64x4};
+    use prox_mc::transcendental::{sig_alpha, tanh};
     let x = [3.1e-4, -2.2e-2, 0.7, -1.9];
+    let lanes = WideF64x4::from_lanes(|i| x[i]);
     let mut g = c.benchmark_group("transcendental");
     g.bench_function("sig_alpha/libm_x4", |b| {
         b.iter(|| black_box(black_box(x).map(|v: f64| v.signum() * v.abs().powf(0.6))))
     });
-    g.bench_function("sig_alpha/lanes", |b| b.iter(|| black_box(sig_alpha(black_box(f64x4::from(x)), 0.6))));
+    g.bench_function("sig_alpha/kernel_x4", |b| b.iter(|| black_box(black_box(x).map(|v| sig_alpha(v, 0.6)))));
+    g.bench_function("sig_alpha/kernel_lanes", |b| b.iter(|| black_box(sig_alpha(black_box(lanes), 0.6))));
     g.bench_function("tanh/libm_x4", |b| b.iter(|| black_box(black_box(x).map(|v: f64| (10.0 * v).tanh()))));
-    g.bench_function("tanh/lanes", |b| b.iter(|| black_box(tanh_scaled(black_box(f64x4::from(x)), 10.0))));
+    g.bench_function("tanh/kernel_x4", |b| b.iter(|| black_box(black_box(x).map(|v| tanh(10.0 * v)))));
+    g.bench_function("tanh/kernel_lanes", |b| {
+        b.iter(|| black_box(tanh(black_box(lanes) * WideF64x4::splat_f64(10.0))))
+    });
     g.finish();
 }
 

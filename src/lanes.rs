@@ -3,20 +3,13 @@
 //! SIMD lane is one scenario).
 //!
 //! [`Real`] is what the dynamics, the controllers and the closed loop ask of a number:
-//! nalgebra's `SimdRealField` (arithmetic, sqrt, comparisons) plus the transcendentals of
-//! the loop and per-lane access. The arithmetic runs on all lanes at once; the
-//! transcendentals (`powf` of the finite-time terms `sig(b)^alpha`, eqs. 23-24, and the
-//! `tanh` of eqs. 23, 24, 27 and 28) run lane by lane through libm, so that a lane of the
-//! batched loop performs exactly the operations of the scalar loop and gives the same bits.
-//!
-//! Why libm per lane and not the vectorised kernels below: on the baseline x86-64 target
-//! (no AVX2) `wide` emulates `f64x4` with two SSE2 halves and its polynomial kernels are
-//! about twice as slow as libm; with AVX2 + FMA they only draw level (README, "Benchmarks,
-//! profile and step size"). The kernels `sig_alpha`, `tanh_scaled`, `exp`, `sin_cos` are
-//! kept, with their accuracy tests against libm, for a build where they pay.
+//! nalgebra's `SimdRealField` (arithmetic, sqrt, comparisons, selection), per-lane access,
+//! and two exact bit-level operations (`frexp1`, `exp2i`) on which the transcendental
+//! kernels of `crate::transcendental` are built. Every operation of the loop is either
+//! one IEEE operation per lane in the same order on both types, or exact, so a lane of
+//! the batched loop gives the bits of the scalar loop on the same scenario.
 
 use nalgebra::SimdRealField;
-use simba::simd::SimdValue;
 pub use simba::simd::WideF64x4;
 use wide::f64x4;
 
@@ -37,7 +30,22 @@ pub trait Real: SimdRealField<Element = f64> + Copy {
     fn zero_lanes(self) -> u32;
     /// Lane `i` from `a` where bit `i` of `mask` is set, else from `b`.
     fn blend(mask: u32, a: Self, b: Self) -> Self;
+    /// For positive normal lanes `x`: `(m, e)` with `x = m 2^e`, `1 <= m < 2` and `e` an
+    /// integer. Exact (bit fields).
+    fn frexp1(self) -> (Self, Self);
+    /// `2^k` for integer-valued lanes `k` in `[-1022, 1023]`. Exact (bit fields).
+    fn exp2i(self) -> Self;
 }
+
+/// The bits of the mantissa field of an f64.
+const MANTISSA: u64 = (1 << 52) - 1;
+/// The bits of 1.0.
+const ONE_BITS: u64 = 0x3ff0_0000_0000_0000;
+/// `2^52` as bits: `from_bits(TWO52_BITS | n) - 2^52 == n` for `n < 2^52`.
+const TWO52_BITS: u64 = 0x4330_0000_0000_0000;
+/// `1.5 * 2^52`: `(x + ROUNDER) - ROUNDER` rounds `|x| < 2^51` to an integer (ties to
+/// even), and the low bits of `x + ROUNDER` hold that integer.
+pub const ROUNDER: f64 = 6_755_399_441_055_744.0;
 
 impl Real for f64 {
     #[inline(always)]
@@ -60,12 +68,23 @@ impl Real for f64 {
     fn blend(mask: u32, a: Self, b: Self) -> Self {
         if mask & 1 == 1 { a } else { b }
     }
+    #[inline(always)]
+    fn frexp1(self) -> (Self, Self) {
+        let b = self.to_bits();
+        let e = f64::from_bits(TWO52_BITS | (b >> 52)) - (4_503_599_627_370_496.0 + 1023.0);
+        (f64::from_bits((b & MANTISSA) | ONE_BITS), e)
+    }
+    #[inline(always)]
+    fn exp2i(self) -> Self {
+        f64::from_bits((self + (ROUNDER + 1023.0)).to_bits() << 52)
+    }
 }
 
 impl Real for WideF64x4 {
     #[inline(always)]
     fn splat_f64(x: f64) -> Self {
-        <Self as SimdValue>::splat(x)
+        let v = lanes_of(x, x, x, x);
+        WideF64x4(v)
     }
     #[inline(always)]
     fn lane(self, i: usize) -> f64 {
@@ -88,6 +107,17 @@ impl Real for WideF64x4 {
     fn blend(mask: u32, a: Self, b: Self) -> Self {
         let m = f64x4::from([0, 1, 2, 3].map(|i| if mask >> i & 1 == 1 { f64::from_bits(u64::MAX) } else { 0.0 }));
         WideF64x4(m.select(a.0, b.0))
+    }
+    #[inline(always)]
+    fn frexp1(self) -> (Self, Self) {
+        let bits = |b: u64| f64x4::splat(f64::from_bits(b));
+        let m = (self.0 & bits(MANTISSA)) | bits(ONE_BITS);
+        let e = (shift_bits::<true>(self.0) | bits(TWO52_BITS)) - f64x4::splat(4_503_599_627_370_496.0 + 1023.0);
+        (WideF64x4(m), WideF64x4(e))
+    }
+    #[inline(always)]
+    fn exp2i(self) -> Self {
+        WideF64x4(shift_bits::<false>(self.0 + f64x4::splat(ROUNDER + 1023.0)))
     }
 }
 
@@ -114,6 +144,43 @@ fn lanes_of(a: f64, b: f64, c: f64, d: f64) -> f64x4 {
     }
 }
 
+/// The 64-bit lanes of `v` as integers shifted by 52 bits, right (`RIGHT`) or left, by
+/// immediate-count shift instructions. (`wide`'s `u64x4` shifts by a run-time count that
+/// it stores and reloads, a store-forwarding stall that made `ln` twice as slow.)
+#[inline(always)]
+fn shift_bits<const RIGHT: bool>(v: f64x4) -> f64x4 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    {
+        use std::arch::x86_64::{__m256i, _mm256_slli_epi64, _mm256_srli_epi64};
+        // SAFETY: AVX2 is enabled at compile time; `f64x4` is 32 bytes of four lanes,
+        // reinterpreted as four 64-bit integers and back.
+        unsafe {
+            let i = std::mem::transmute::<f64x4, __m256i>(v);
+            let r = if RIGHT { _mm256_srli_epi64::<52>(i) } else { _mm256_slli_epi64::<52>(i) };
+            std::mem::transmute::<__m256i, f64x4>(r)
+        }
+    }
+    #[cfg(all(target_arch = "x86_64", not(target_feature = "avx2")))]
+    {
+        use std::arch::x86_64::{__m128i, _mm_slli_epi64, _mm_srli_epi64};
+        // SAFETY: SSE2 is part of x86_64; `f64x4` is 32 bytes, reinterpreted as two
+        // vectors of two 64-bit integers (low lanes first) and back.
+        unsafe {
+            let [a, b] = std::mem::transmute::<f64x4, [__m128i; 2]>(v);
+            let r = if RIGHT {
+                [_mm_srli_epi64::<52>(a), _mm_srli_epi64::<52>(b)]
+            } else {
+                [_mm_slli_epi64::<52>(a), _mm_slli_epi64::<52>(b)]
+            };
+            std::mem::transmute::<[__m128i; 2], f64x4>(r)
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        f64x4::from(v.to_array().map(|x| f64::from_bits(if RIGHT { x.to_bits() >> 52 } else { x.to_bits() << 52 })))
+    }
+}
+
 /// The most lanes any [`Real`] carries (fixed-size per-lane bookkeeping).
 pub const MAX_LANES: usize = 4;
 
@@ -129,60 +196,9 @@ pub fn all_lanes(lanes: usize) -> u32 {
     (1u32 << lanes) - 1
 }
 
-/// `sign(x) |x|^alpha` per lane (the paper's `sig^alpha`), as `exp(alpha ln|x|)`; 0 at 0.
-#[inline]
-pub fn sig_alpha(x: f64x4, alpha: f64) -> f64x4 {
-    let a = x.abs();
-    let zero = a.simd_eq(f64x4::ZERO);
-    let p = (f64x4::splat(alpha) * a.ln()).exp();
-    zero.select(f64x4::ZERO, p.flip_signs(x))
-}
-
-/// `tanh(beta x)` per lane.
-#[inline]
-pub fn tanh_scaled(x: f64x4, beta: f64) -> f64x4 {
-    (f64x4::splat(beta) * x).tanh()
-}
-
-/// `exp(x)` per lane.
-#[inline]
-pub fn exp(x: f64x4) -> f64x4 {
-    x.exp()
-}
-
-/// `(sin x, cos x)` per lane.
-#[inline]
-pub fn sin_cos(x: f64x4) -> (f64x4, f64x4) {
-    x.sin_cos()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The largest relative error of `lanes` against `scalar` over `inputs`, with the
-    /// input where it occurs (relative to max(|exact|, floor), so that values near zero
-    /// are held to an absolute `floor`).
-    fn worst(inputs: &[f64], lanes: impl Fn(f64x4) -> f64x4, scalar: impl Fn(f64) -> f64, floor: f64) -> (f64, f64) {
-        let mut out = (0.0f64, 0.0f64);
-        for chunk in inputs.chunks_exact(4) {
-            let v = lanes(f64x4::from([chunk[0], chunk[1], chunk[2], chunk[3]])).to_array();
-            for (x, got) in chunk.iter().zip(v) {
-                let want = scalar(*x);
-                let e = (got - want).abs() / want.abs().max(floor);
-                if e > out.0 {
-                    out = (e, *x);
-                }
-            }
-        }
-        out
-    }
-
-    /// Log-spaced magnitudes from 10^lo to 10^hi, both signs, 4k values.
-    fn both_signs(lo: f64, hi: f64) -> Vec<f64> {
-        let n = 2000;
-        (0..n).map(|i| 10f64.powf(lo + (hi - lo) * i as f64 / (n - 1) as f64)).flat_map(|m| [m, -m]).collect()
-    }
 
     #[test]
     fn lanes_are_assembled_in_order_and_read_back() {
@@ -199,43 +215,18 @@ mod tests {
     }
 
     #[test]
-    fn sig_alpha_matches_powf_over_the_error_range() {
-        // |w_e|, |v_e| from the steady-state chatter (1e-12) to the initial errors (1e2)
-        let x = both_signs(-12.0, 2.0);
-        for alpha in [0.5, 0.6, 0.7, 0.9] {
-            // exp(alpha ln|x|) carries the rounding of alpha ln|x| (up to 17 here) into the
-            // result: a few ulp, far inside the 1e-12 a lane integrator must keep
-            let (e, at) = worst(&x, |v| sig_alpha(v, alpha), |s| s.signum() * s.abs().powf(alpha), 0.0);
-            eprintln!("sig_alpha, alpha {alpha}: largest relative error {e:.2e} at {at:.3e}");
-            assert!(e < 1e-14, "alpha {alpha}: relative error {e:e} at {at:e}");
+    fn frexp1_and_exp2i_are_exact_on_both_types() {
+        for x in [1.0, 1.5, 2.0, 3.0, 0.1, 1e-300, 7e300, f64::MIN_POSITIVE, 1.0 - f64::EPSILON / 2.0] {
+            let (m, e) = x.frexp1();
+            assert!((1.0..2.0).contains(&m) && e.fract() == 0.0, "{x}: {m} {e}");
+            assert_eq!(m * 2f64.powi(e as i32), x, "{x}");
+            let (ml, el) = WideF64x4::splat_f64(x).frexp1();
+            assert_eq!((ml.lane(2).to_bits(), el.lane(3).to_bits()), (m.to_bits(), e.to_bits()));
         }
-        let zero = sig_alpha(f64x4::from([0.0, -0.0, 1.0, -1.0]), 0.6).to_array();
-        assert_eq!(zero, [0.0, 0.0, 1.0, -1.0]);
-    }
-
-    #[test]
-    fn tanh_matches_libm_over_the_smoothed_sign_range() {
-        // beta up to 500 (eq. 24's beta5) times errors from 1e-12 to 1e2
-        let x = both_signs(-12.0, 2.0);
-        for beta in [0.5, 10.0, 500.0] {
-            let (e, at) = worst(&x, |v| tanh_scaled(v, beta), |s| (beta * s).tanh(), 0.0);
-            eprintln!("tanh, beta {beta}: largest relative error {e:.2e} at {at:.3e}");
-            assert!(e < 4e-15, "beta {beta}: relative error {e:e} at {at:e}");
+        for k in [-1022, -1000, -1, 0, 1, 52, 1023] {
+            let p = (k as f64).exp2i();
+            assert_eq!(p, 2f64.powi(k), "{k}");
+            assert_eq!(WideF64x4::splat_f64(k as f64).exp2i().lane(1), p);
         }
-    }
-
-    #[test]
-    fn exp_and_sin_cos_match_libm_over_the_time_range() {
-        // chi: exp(-sigma2 t) for t up to a few hundred seconds
-        let t: Vec<f64> = (0..4000).map(|i| -(i as f64) * 0.1).collect();
-        let (e, at) = worst(&t, exp, f64::exp, 0.0);
-        eprintln!("exp: largest relative error {e:.2e} at {at}");
-        assert!(e < 4e-15, "exp: relative error {e:e} at {at}");
-        // harmonics: omega t + phi up to 2 rad/s x 200 s + 2 pi; held to 1e-15 absolute
-        let a: Vec<f64> = (0..4000).map(|i| i as f64 * 0.1013).collect();
-        let (es, ats) = worst(&a, |v| sin_cos(v).0, f64::sin, 1.0);
-        let (ec, atc) = worst(&a, |v| sin_cos(v).1, f64::cos, 1.0);
-        eprintln!("sin: largest error {es:.2e} at {ats}; cos: {ec:.2e} at {atc}");
-        assert!(es < 1e-14 && ec < 1e-14, "sin {es:e} at {ats}, cos {ec:e} at {atc}");
     }
 }

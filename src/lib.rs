@@ -3,7 +3,7 @@
 //! non-cooperative target" (see `../shared/paper/`).
 //!
 //! Layers, imports pointing downward only: physics and control (`dynamics`, `control`,
-//! `integrate`, `lanes`, `metrics`), scenario and sim (`scenario`, `sim`), orchestration
+//! `integrate`, `lanes`, `transcendental`, `metrics`), scenario and sim (`scenario`, `sim`), orchestration
 //! (`nominal`, `campaign`, `tune`, `summary`, `sensitivity`), edges (`config`, `sink`, `gates`,
 //! `report`, `plots`; the CLI lives in `main.rs`).
 
@@ -17,10 +17,9 @@ pub mod control;
 pub mod dynamics;
 /// CI gates: thresholds, verdicts, thresholds.json and junit.xml.
 pub mod gates;
-/// Fixed-step RK4 over copyable states.
+/// Fixed-step RK4 over copyable states, one scenario or a lane group.
 pub mod integrate;
-/// Four-lane transcendentals (`wide::f64x4`), checked against libm: the building blocks
-/// of the lane-batched integrator.
+/// The number type the physics is written over: `f64`, or four scenarios in SIMD lanes.
 pub mod lanes;
 /// Online settling, steady-state and effort metrics.
 pub mod metrics;
@@ -45,6 +44,9 @@ pub mod sim;
 pub mod sink;
 /// summary.parquet and paired.parquet: exact statistics in bounded memory.
 pub mod summary;
+/// `sig^alpha`, `tanh`, `exp`, `ln` written once over the lane type (fdlibm's algorithms,
+/// branch-free), checked against libm.
+pub mod transcendental;
 /// `prox-mc tune`: gain searches over shared scenarios, halving, Pareto front.
 pub mod tune;
 

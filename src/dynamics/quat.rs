@@ -7,6 +7,7 @@
 //! that the tests can check it against nalgebra's own as an independent oracle.
 
 use crate::lanes::{Real, c};
+use crate::transcendental;
 use nalgebra::{Matrix3, Matrix3x6, Quaternion, Vector3};
 
 /// Skew-symmetric cross-product matrix `a^x`, so that `a^x b = a x b`.
@@ -39,17 +40,17 @@ pub fn attitude_error<T: Real>(q_ti: &Quaternion<T>, q_bi: &Quaternion<T>) -> Qu
     q_ti.conjugate() * q_bi
 }
 
-/// `sig^alpha(b)`: component-wise `sign(b_i) |b_i|^alpha` (paper notation section), libm
-/// `powf` on every lane.
+/// `sig^alpha(b)`: component-wise `sign(b_i) |b_i|^alpha` (paper notation section), by
+/// the kernel of [`crate::transcendental::sig_alpha`] (the same bits on every lane type).
 #[inline]
 pub fn sig<T: Real>(b: &Vector3<T>, alpha: f64) -> Vector3<T> {
-    b.map(|v| v.per_lane(|x| if x == 0.0 { 0.0 } else { x.signum() * x.abs().powf(alpha) }))
+    b.map(|v| transcendental::sig_alpha(v, alpha))
 }
 
-/// Component-wise `tanh(beta b)`, libm on every lane.
+/// Component-wise `tanh(beta b)`, by [`crate::transcendental::tanh`].
 #[inline]
 pub fn tanh_vec<T: Real>(b: &Vector3<T>, beta: f64) -> Vector3<T> {
-    b.map(|v| v.per_lane(|x| (beta * x).tanh()))
+    b.map(|v| transcendental::tanh(c::<T>(beta) * v))
 }
 
 /// The regressor `L(b)` of the notation section, with `L(b) theta = J b` for

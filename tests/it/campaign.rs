@@ -362,7 +362,10 @@ fn a_failing_gate_exits_1_and_is_reported_in_junit() {
     let summary = prox_mc::summary::SummaryTable::from_frame(&read_parquet(&out.join("summary.parquet"))).unwrap();
     let p50 = summary.get("aft", "q_e_settle_s", "p50").unwrap();
     assert_eq!(gates[2]["stat"], "p50");
-    assert_eq!(gates[2]["value"].as_f64(), Some(p50));
+    // thresholds.json carries the exact value (ryu's shortest round-trip digits, which are
+    // Rust's too); serde_json's default parser is not correctly rounded (off by an ulp
+    // for some inputs, which a different p50 once hit), so the text is compared.
+    assert!(read(&out.join("thresholds.json")).contains(&format!("\"value\": {p50}")), "p50 {p50} not exact");
     assert_eq!(gates[2]["passed"], false, "p50 = {p50} cannot be <= 0.001 s");
     let failed = gates.iter().filter(|g| g["passed"] == false).count();
     let junit = read(&out.join("junit.xml"));

@@ -1,0 +1,229 @@
+//! The transcendental functions of the closed loop, written once over [`Real`], so that
+//! one scenario (`f64`) and four in lockstep (SIMD lanes) perform the same IEEE
+//! operations and give the same bits.
+//!
+//! The loop needs `sig(b)^alpha = sign(b) |b|^alpha` (the finite-time terms of eqs. 23-24)
+//! and `tanh` (the smoothed signs of eqs. 23, 24, 27 and 28): 12 evaluations per AFT
+//! derivative, 48 per RK4 step. libm's `pow` and `tanh` cannot run on SIMD lanes, and
+//! calling them lane by lane cost 44% of the lane loop's time. These kernels are fdlibm's
+//! algorithms (`e_log.c`, `e_exp.c`, `s_tanh.c`: the same reductions and polynomial
+//! coefficients), without branches: every path is computed and the lanes select.
+//!
+//! - `ln`: `x = m 2^k` with `sqrt(1/2) <= m < sqrt 2`, `f = m - 1`, `s = f / (2 + f)`,
+//!   `ln(1 + f) = f - (f^2/2 - s (f^2/2 + R(s^2)))` with fdlibm's degree-14 `R`;
+//! - `exp`: `y = k ln 2 + r`, `|r| <= ln2/2` (`k ln2_hi` exact), fdlibm's degree-10
+//!   rational form `1 + r + r c / (2 - c)`, times `2^k` built from bits;
+//! - `|x|^alpha = exp(alpha ln|x|)`: the rounding of `alpha ln|x|` (up to |17| in the loop)
+//!   is carried into the result, so the relative error is a few ulp (at most 3.3e-15 over
+//!   the loop's range, against about 1.1e-16 for libm's `pow`);
+//! - `tanh(y) = -t / (t + 2)` with `t = expm1(-2|y|)`, the sign restored; `expm1` by the
+//!   `k = 0` form of `exp` for `|2y| <= ln2/2` and as `exp - 1` above (where
+//!   `|t| > 0.29`, so the subtraction loses under two bits); `1` beyond `|y| = 22`.
+//!
+//! The tests bound the error of each against libm over the ranges the loop produces, and
+//! check the lanes against the scalar bit for bit.
+
+// The constants are fdlibm's, digit for digit as published (they round to the same f64).
+#![allow(clippy::excessive_precision)]
+
+use crate::lanes::{ROUNDER, Real, c};
+
+const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
+const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+/// fdlibm's `invln2`, 1.44269504088896338700e+00 (the same f64 as `LOG2_E`)
+const INV_LN2: f64 = std::f64::consts::LOG2_E;
+// fdlibm e_log.c
+const LG1: f64 = 6.666_666_666_666_735_130e-1;
+const LG2: f64 = 3.999_999_999_940_941_908e-1;
+const LG3: f64 = 2.857_142_874_366_239_149e-1;
+const LG4: f64 = 2.222_219_843_214_978_396e-1;
+const LG5: f64 = 1.818_357_216_161_805_012e-1;
+const LG6: f64 = 1.531_383_769_920_937_332e-1;
+const LG7: f64 = 1.479_819_860_511_658_591e-1;
+// fdlibm e_exp.c
+const P1: f64 = 1.666_666_666_666_660_190_37e-1;
+const P2: f64 = -2.777_777_777_701_559_338_42e-3;
+const P3: f64 = 6.613_756_321_437_934_361_17e-5;
+const P4: f64 = -1.653_390_220_546_525_153_90e-6;
+const P5: f64 = 4.138_136_797_057_238_460_39e-8;
+/// Below this `|x|` the exponent field of `x` is not a normal one (or nearly): `ln`
+/// rescales by `2^200` first.
+const TINY: f64 = 1e-290;
+const TWO_POW_200: f64 = 1.606_938_044_258_990_275_541_962_092_341_162_602_522_202_993_782_792_835_301_376e60;
+
+/// `ln x` for positive `x` (finite; `x > 0`). fdlibm's `e_log.c` reduction and
+/// polynomial.
+#[inline(always)]
+pub fn ln<T: Real>(x: T) -> T {
+    let tiny = x.simd_lt(c(TINY));
+    let x = x.select(!tiny, x * c(TWO_POW_200));
+    let (m, e) = x.frexp1();
+    let e = e.select(!tiny, e - c(200.0));
+    let big = m.simd_gt(c(std::f64::consts::SQRT_2));
+    let m = (m * c(0.5)).select(big, m);
+    let k = (e + T::one()).select(big, e);
+    let f = m - T::one();
+    let hfsq = c::<T>(0.5) * f * f;
+    let s = f / (c::<T>(2.0) + f);
+    let z = s * s;
+    let w = z * z;
+    let t1 = w * (c::<T>(LG2) + w * (c::<T>(LG4) + w * c::<T>(LG6)));
+    let t2 = z * (c::<T>(LG1) + w * (c::<T>(LG3) + w * (c::<T>(LG5) + w * c::<T>(LG7))));
+    let r = t2 + t1;
+    k * c(LN2_HI) - ((hfsq - (s * (hfsq + r) + k * c(LN2_LO))) - f)
+}
+
+/// `exp(y)`, `y` clamped to `[-700, 700]` (the loop stays far inside). fdlibm's `e_exp.c`
+/// reduction and rational form.
+#[inline(always)]
+pub fn exp<T: Real>(y: T) -> T {
+    let y = c::<T>(-700.0).select(y.simd_lt(c(-700.0)), y);
+    let y = c::<T>(700.0).select(y.simd_gt(c(700.0)), y);
+    let k = (y * c(INV_LN2) + c(ROUNDER)) - c(ROUNDER);
+    let hi = y - k * c(LN2_HI);
+    let lo = k * c(LN2_LO);
+    let r = hi - lo;
+    let cc = exp_c(r);
+    let e = T::one() - ((lo - (r * cc) / (c::<T>(2.0) - cc)) - hi);
+    e * k.exp2i()
+}
+
+/// fdlibm's `c = r - r^2 (P1 + r^2 (P2 + ...))`, with `exp(r) = 1 + r + r c / (2 - c)`.
+#[inline(always)]
+fn exp_c<T: Real>(r: T) -> T {
+    let t = r * r;
+    r - t * (c::<T>(P1) + t * (c::<T>(P2) + t * (c::<T>(P3) + t * (c::<T>(P4) + t * c::<T>(P5)))))
+}
+
+/// `sign(x) |x|^alpha` (the paper's `sig^alpha`), `0` at `0`, `±inf` at `±inf`, NaN at NaN.
+#[inline(always)]
+pub fn sig_alpha<T: Real>(x: T, alpha: f64) -> T {
+    let a = x.simd_abs();
+    let p = exp(c::<T>(alpha) * ln(a));
+    let p = T::zero().select(a.simd_eq(T::zero()), p);
+    // inf and NaN: |x| itself (ln above saw their exponent field as a number)
+    let p = p.select(a.simd_lt(c(f64::INFINITY)), a);
+    (-p).select(x.simd_lt(T::zero()), p)
+}
+
+/// `tanh(y)`, fdlibm's `s_tanh.c` form `-t / (t + 2)` with `t = expm1(-2|y|)`.
+#[inline(always)]
+pub fn tanh<T: Real>(y: T) -> T {
+    let a = y.simd_abs();
+    let u = a * c(-2.0);
+    // expm1(u): for |u| <= ln2/2 the k = 0 form of exp, exact in relative terms; else exp - 1
+    let cc = exp_c(u);
+    let small = u + (u * cc) / (c::<T>(2.0) - cc);
+    let t = small.select(a.simd_lt(c(0.5 * 0.346_573_590_279_972_65)), exp(u) - T::one());
+    let r = -t / (t + c(2.0));
+    let r = T::one().select(a.simd_gt(c(22.0)), r);
+    (-r).select(y.simd_lt(T::zero()), r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lanes::WideF64x4;
+
+    /// The largest relative error of the scalar kernel against libm over `inputs`
+    /// (relative to `max(|exact|, floor)`), and the lanes' bits against the scalar's.
+    fn check(
+        inputs: &[f64],
+        kernel: impl Fn(f64) -> f64,
+        lanes: impl Fn(WideF64x4) -> WideF64x4,
+        libm: impl Fn(f64) -> f64,
+    ) -> (f64, f64) {
+        let mut out = (0.0f64, 0.0f64);
+        for chunk in inputs.chunks(4) {
+            let v = lanes(WideF64x4::from_lanes(|i| chunk[i % chunk.len()]));
+            for (i, &x) in chunk.iter().enumerate() {
+                let got = kernel(x);
+                assert_eq!(v.lane(i).to_bits(), got.to_bits(), "lane {i} differs from the scalar at {x:e}");
+                let want = libm(x);
+                let e = if got == want { 0.0 } else { (got - want).abs() / want.abs() };
+                if e > out.0 {
+                    out = (e, x);
+                }
+            }
+        }
+        out
+    }
+
+    /// Log-spaced magnitudes from 10^lo to 10^hi, both signs.
+    fn both_signs(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+        (0..n).map(|i| 10f64.powf(lo + (hi - lo) * i as f64 / (n - 1) as f64)).flat_map(|m| [m, -m]).collect()
+    }
+
+    #[test]
+    fn ln_is_within_two_ulp_of_libm() {
+        let x: Vec<f64> = both_signs(-300.0, 300.0, 20_000).into_iter().map(f64::abs).collect();
+        let near_one: Vec<f64> = (0..4000).map(|i| 1.0 + (i as f64 - 2000.0) * 1e-4).collect();
+        for set in [x, near_one] {
+            let (e, at) = check(&set, ln, ln, f64::ln);
+            eprintln!("ln: largest relative error {e:.2e} at {at:e}");
+            assert!(e < 2.3e-16, "ln: relative error {e:e} at {at:e}");
+        }
+    }
+
+    #[test]
+    fn exp_is_within_two_ulp_of_libm() {
+        let y: Vec<f64> = (0..40_000).map(|i| -700.0 + i as f64 * 0.035).collect();
+        let (e, at) = check(&y, exp, exp, f64::exp);
+        eprintln!("exp: largest relative error {e:.2e} at {at}");
+        assert!(e < 2.3e-16, "exp: relative error {e:e} at {at}");
+    }
+
+    #[test]
+    fn sig_alpha_matches_powf_over_the_error_range() {
+        // |w_e|, |v_e| from the steady-state chatter (1e-12) to the initial errors (1e2),
+        // and far beyond on both sides
+        for (lo, hi, bound) in [(-12.0, 2.0, 4e-15), (-300.0, 300.0, 1.5e-13)] {
+            let x = both_signs(lo, hi, 10_000);
+            for alpha in [0.5, 0.6, 0.7, 0.9] {
+                let powf = |s: f64| s.signum() * s.abs().powf(alpha);
+                let (e, at) = check(&x, |s| sig_alpha(s, alpha), |v| sig_alpha(v, alpha), powf);
+                eprintln!("sig_alpha, 1e{lo}..1e{hi}, alpha {alpha}: largest relative error {e:.2e} at {at:e}");
+                assert!(e < bound, "alpha {alpha}: relative error {e:e} at {at:e}");
+            }
+        }
+    }
+
+    #[test]
+    fn tanh_matches_libm_over_the_smoothed_sign_range() {
+        // beta up to 500 (eq. 24's beta5) times errors from 1e-12 to 1e2, and the switch
+        // points of the kernel (|2y| = ln2/2, |y| = 22) densely
+        let mut y = both_signs(-12.0, 4.7, 20_000);
+        y.extend((0..4000).map(|i| 0.15 + i as f64 * 1e-5));
+        y.extend((0..4000).map(|i| 21.9 + i as f64 * 5e-5));
+        let (e, at) = check(&y, tanh, tanh, f64::tanh);
+        eprintln!("tanh: largest relative error {e:.2e} at {at:e}");
+        assert!(e < 1e-15, "tanh: relative error {e:e} at {at:e}");
+    }
+
+    #[test]
+    fn constants_are_fdlibms_bits() {
+        assert_eq!(LN2_HI.to_bits(), 0x3fe6_2e42_fee0_0000);
+        assert_eq!(LN2_LO.to_bits(), 0x3dea_39ef_3579_3c76);
+        assert_eq!(INV_LN2.to_bits(), 0x3ff7_1547_652b_82fe);
+    }
+
+    #[test]
+    fn special_values() {
+        for (x, want) in
+            [(0.0, 0.0), (-0.0, 0.0), (f64::INFINITY, f64::INFINITY), (f64::NEG_INFINITY, f64::NEG_INFINITY)]
+        {
+            assert_eq!(sig_alpha(x, 0.6), want, "sig({x})");
+        }
+        assert!(sig_alpha(f64::NAN, 0.6).is_nan());
+        assert_eq!(sig_alpha(1.0, 0.6), 1.0);
+        assert_eq!(sig_alpha(-1.0, 0.6), -1.0);
+        for (y, want) in [(0.0, 0.0), (f64::INFINITY, 1.0), (f64::NEG_INFINITY, -1.0), (30.0, 1.0), (-30.0, -1.0)] {
+            assert_eq!(tanh(y), want, "tanh({y})");
+        }
+        assert!(tanh(f64::NAN).is_nan());
+        let v = sig_alpha(WideF64x4::from_lanes(|i| [0.0, f64::NAN, f64::NEG_INFINITY, -8.0][i]), 1.0 / 3.0);
+        assert_eq!((v.lane(0), v.lane(2)), (0.0, f64::NEG_INFINITY));
+        assert!(v.lane(1).is_nan());
+        assert!((v.lane(3) + 2.0).abs() < 1e-15);
+    }
+}
