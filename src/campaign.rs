@@ -2,8 +2,9 @@
 //! controller (paired, common random numbers), stream the rows to runs.parquet in chunks,
 //! then compute the statistics, evaluate the gates and write the manifest.
 //!
-//! Runs are flown in chunks of [`CHUNK_RUNS`]: rayon flies a chunk's runs in parallel,
-//! `collect` puts them back in run order, and the chunk becomes one part of runs.parquet
+//! Runs are flown in chunks of [`CHUNK_RUNS`]: rayon flies a chunk's lane groups (four
+//! consecutive runs, flown in lockstep on SIMD lanes by `sim::fly_lanes`, bit for bit
+//! what one-by-one flights give) in parallel, `collect` puts them back in run order, and the chunk becomes one part of runs.parquet
 //! (`sink::RunsWriter`) and one stretch of the statistics spool (`summary::Spool`). So the
 //! file is sorted by (run, controller), its bytes do not depend on the thread count or on
 //! which run finished first, and memory holds one chunk, not the campaign.

@@ -21,11 +21,6 @@ pub trait Real: SimdRealField<Element = f64> + Copy {
     fn lane(self, i: usize) -> f64;
     /// The lanes `f(0), f(1), ...`.
     fn from_lanes(f: impl FnMut(usize) -> f64) -> Self;
-    /// `f` applied to every lane (libm, lane by lane).
-    #[inline]
-    fn per_lane(self, mut f: impl FnMut(f64) -> f64) -> Self {
-        Self::from_lanes(|i| f(self.lane(i)))
-    }
     /// Bit `i` set where lane `i` is `== 0`.
     fn zero_lanes(self) -> u32;
     /// Lane `i` from `a` where bit `i` of `mask` is set, else from `b`.

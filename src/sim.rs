@@ -461,10 +461,11 @@ pub const LANE_GROUP: usize = 4;
 
 /// Fly up to [`LANE_GROUP`] scenarios with the same `spec` in lockstep, one per SIMD lane
 /// ([`WideF64x4`]), and score each. Every lane performs the operations of [`fly`] on its
-/// scenario (arithmetic on all lanes at once, transcendentals lane by lane through the
-/// same libm), so each record is bit for bit the record [`fly`] returns. A lane that
-/// diverges is recorded and then held at its initial state (masked) while the others fly
-/// on. Fewer than four scenarios are padded with copies of the first, whose results are
+/// scenario (the arithmetic and the kernels of `crate::transcendental` on all lanes at
+/// once; chi's `exp` shared; the harmonics' `sin_cos` lane by lane through libm), so each
+/// record is bit for bit the record [`fly`] returns. A lane that diverges is recorded
+/// and then held at its initial state (or at rest, where that is not finite: masked)
+/// while the others fly on. Fewer than four scenarios are padded with copies of the first, whose results are
 /// dropped.
 ///
 /// # Panics
