@@ -100,8 +100,8 @@ impl Real for WideF64x4 {
     }
     #[inline(always)]
     fn blend(mask: u32, a: Self, b: Self) -> Self {
-        let m = f64x4::from([0, 1, 2, 3].map(|i| if mask >> i & 1 == 1 { f64::from_bits(u64::MAX) } else { 0.0 }));
-        WideF64x4(m.select(a.0, b.0))
+        let bit = |i: u32| if mask >> i & 1 == 1 { f64::from_bits(u64::MAX) } else { 0.0 };
+        WideF64x4(lanes_of(bit(0), bit(1), bit(2), bit(3)).select(a.0, b.0))
     }
     #[inline(always)]
     fn frexp1(self) -> (Self, Self) {
@@ -215,13 +215,20 @@ mod tests {
             let (m, e) = x.frexp1();
             assert!((1.0..2.0).contains(&m) && e.fract() == 0.0, "{x}: {m} {e}");
             assert_eq!(m * 2f64.powi(e as i32), x, "{x}");
-            let (ml, el) = WideF64x4::splat_f64(x).frexp1();
-            assert_eq!((ml.lane(2).to_bits(), el.lane(3).to_bits()), (m.to_bits(), e.to_bits()));
+            // distinct lanes, so that swapped halves or lanes would show
+            let v = WideF64x4::from_lanes(|i| [x, 1.25, x * 0.5, 3.0e-7][i]);
+            let (ml, el) = v.frexp1();
+            for i in 0..4 {
+                let (ms, es) = v.lane(i).frexp1();
+                assert_eq!((ml.lane(i).to_bits(), el.lane(i).to_bits()), (ms.to_bits(), es.to_bits()), "{x} lane {i}");
+            }
+            assert_eq!((ml.lane(0).to_bits(), el.lane(0).to_bits()), (m.to_bits(), e.to_bits()));
         }
         for k in [-1022, -1000, -1, 0, 1, 52, 1023] {
             let p = (k as f64).exp2i();
             assert_eq!(p, 2f64.powi(k), "{k}");
-            assert_eq!(WideF64x4::splat_f64(k as f64).exp2i().lane(1), p);
+            let v = WideF64x4::from_lanes(|i| [k as f64, 0.0, -3.0, 7.0][i]).exp2i();
+            assert_eq!([0, 1, 2, 3].map(|i| v.lane(i)), [p, 1.0, 0.125, 128.0], "{k}");
         }
     }
 }

@@ -570,8 +570,10 @@ fn integrate_loop<C: Controller<T>, T: Real, O: Observer>(
         }
         x = rk4_step(&sys, t, &x, &k1, h);
         if flying != all {
-            // A diverged lane is held at a finite state, so that it never carries inf or
-            // NaN through the instructions its neighbours share.
+            // A diverged lane is held at its initial state (at rest where that is not
+            // finite) instead of running on to inf and NaN. Lanes never mix, so this is
+            // hygiene, not correctness: its derivative may still be non-finite, and it
+            // is no longer looked at.
             x = x.blend(flying, &hold);
         }
     }

@@ -5,23 +5,28 @@
 //! The loop needs `sig(b)^alpha = sign(b) |b|^alpha` (the finite-time terms of eqs. 23-24)
 //! and `tanh` (the smoothed signs of eqs. 23, 24, 27 and 28): 12 evaluations per AFT
 //! derivative, 48 per RK4 step. libm's `pow` and `tanh` cannot run on SIMD lanes, and
-//! calling them lane by lane cost 44% of the lane loop's time. These kernels are fdlibm's
-//! algorithms (`e_log.c`, `e_exp.c`, `s_tanh.c`: the same reductions and polynomial
-//! coefficients), without branches: every path is computed and the lanes select.
+//! calling them lane by lane cost 44% of the lane loop's time. These kernels take
+//! fdlibm's polynomial coefficients (`e_log.c`, `e_exp.c`) and its `s_tanh.c` form, with
+//! simplified, branch-free reductions: every path is computed and the lanes select.
 //!
-//! - `ln`: `x = m 2^k` with `sqrt(1/2) <= m < sqrt 2`, `f = m - 1`, `s = f / (2 + f)`,
-//!   `ln(1 + f) = f - (f^2/2 - s (f^2/2 + R(s^2)))` with fdlibm's degree-14 `R`;
-//! - `exp`: `y = k ln 2 + r`, `|r| <= ln2/2` (`k ln2_hi` exact), fdlibm's degree-10
-//!   rational form `1 + r + r c / (2 - c)`, times `2^k` built from bits;
+//! - `ln`: `x = m 2^k` with `sqrt(1/2) < m <= sqrt 2` (switching exactly at `sqrt 2`,
+//!   where fdlibm tests the high word), `f = m - 1`, `s = f / (2 + f)`,
+//!   `ln(1 + f) = f - (f^2/2 - s (f^2/2 + R(s^2)))` with fdlibm's degree-14 `R`: one of
+//!   fdlibm's two final forms, and no separate path for `|f| < 2^-20`;
+//! - `exp`: `y = k ln 2 + r`, `k` rounded to nearest (ties to even, where fdlibm
+//!   truncates `y / ln2 ± 1/2`), `|r| <= ln2/2` (`k ln2_hi` exact), fdlibm's degree-10
+//!   rational form `1 + r + r c / (2 - c)`, times `2^k` built from bits; `y` is clamped to
+//!   `[-700, 700]`, so results below `e^-700` (about 1e-304) are not produced;
 //! - `|x|^alpha = exp(alpha ln|x|)`: the rounding of `alpha ln|x|` (up to |17| in the loop)
-//!   is carried into the result, so the relative error is a few ulp (at most 3.3e-15 over
-//!   the loop's range, against about 1.1e-16 for libm's `pow`);
-//! - `tanh(y) = -t / (t + 2)` with `t = expm1(-2|y|)`, the sign restored; `expm1` by the
-//!   `k = 0` form of `exp` for `|2y| <= ln2/2` and as `exp - 1` above (where
+//!   is carried into the result, so the relative error is a few ulp (below 4e-15 over the
+//!   loop's range, the tests' bound, against about 1.1e-16 for libm's `pow`); inaccurate
+//!   where `|x|^alpha` would be below about 1e-304 (the clamp), far from any loop value;
+//! - `tanh(y) = |t| / (t + 2)` with `t = expm1(-2|y|)`, the sign of `y` copied; `expm1` by
+//!   the `k = 0` form of `exp` for `|2y| <= ln2/2` and as `exp - 1` above (where
 //!   `|t| > 0.29`, so the subtraction loses under two bits); `1` beyond `|y| = 22`.
 //!
-//! The tests bound the error of each against libm over the ranges the loop produces, and
-//! check the lanes against the scalar bit for bit.
+//! The tests bound the error of each against libm over the ranges the loop produces (and
+//! `ln` over 1e-300..1e300), and check the lanes against the scalar bit for bit.
 
 // The constants are fdlibm's, digit for digit as published (they round to the same f64).
 #![allow(clippy::excessive_precision)]
@@ -115,9 +120,10 @@ pub fn tanh<T: Real>(y: T) -> T {
     let cc = exp_c(u);
     let small = u + (u * cc) / (c::<T>(2.0) - cc);
     let t = small.select(a.simd_lt(c(0.5 * 0.346_573_590_279_972_65)), exp(u) - T::one());
-    let r = -t / (t + c(2.0));
+    // t <= 0, so |t| = -t; |t| keeps tanh(+0) = +0 (and the sign of y is copied)
+    let r = t.simd_abs() / (t + c(2.0));
     let r = T::one().select(a.simd_gt(c(22.0)), r);
-    (-r).select(y.simd_lt(T::zero()), r)
+    r.simd_copysign(y)
 }
 
 #[cfg(test)]
@@ -217,8 +223,16 @@ mod tests {
         assert!(sig_alpha(f64::NAN, 0.6).is_nan());
         assert_eq!(sig_alpha(1.0, 0.6), 1.0);
         assert_eq!(sig_alpha(-1.0, 0.6), -1.0);
-        for (y, want) in [(0.0, 0.0), (f64::INFINITY, 1.0), (f64::NEG_INFINITY, -1.0), (30.0, 1.0), (-30.0, -1.0)] {
-            assert_eq!(tanh(y), want, "tanh({y})");
+        for (y, want) in [
+            (0.0f64, 0.0f64),
+            (-0.0, -0.0),
+            (f64::INFINITY, 1.0),
+            (f64::NEG_INFINITY, -1.0),
+            (30.0, 1.0),
+            (-30.0, -1.0),
+        ] {
+            assert_eq!(tanh(y).to_bits(), want.to_bits(), "tanh({y})");
+            assert_eq!(tanh(y).to_bits(), y.tanh().to_bits(), "tanh({y}) against libm");
         }
         assert!(tanh(f64::NAN).is_nan());
         let v = sig_alpha(WideF64x4::from_lanes(|i| [0.0, f64::NAN, f64::NEG_INFINITY, -8.0][i]), 1.0 / 3.0);

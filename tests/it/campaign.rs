@@ -365,7 +365,14 @@ fn a_failing_gate_exits_1_and_is_reported_in_junit() {
     // thresholds.json carries the exact value (ryu's shortest round-trip digits, which are
     // Rust's too); serde_json's default parser is not correctly rounded (off by an ulp
     // for some inputs, which a different p50 once hit), so the text is compared.
-    assert!(read(&out.join("thresholds.json")).contains(&format!("\"value\": {p50}")), "p50 {p50} not exact");
+    let text = read(&out.join("thresholds.json"));
+    let values: Vec<f64> = text
+        .split("\"value\": ")
+        .skip(1)
+        .map(|rest| rest[..rest.find([',', '\n', '}']).unwrap()].trim().parse().unwrap())
+        .collect();
+    assert_eq!(values.len(), 3, "{text}");
+    assert_eq!(values[2].to_bits(), p50.to_bits(), "gate 2's value {} is not p50 = {p50}", values[2]);
     assert_eq!(gates[2]["passed"], false, "p50 = {p50} cannot be <= 0.001 s");
     let failed = gates.iter().filter(|g| g["passed"] == false).count();
     let junit = read(&out.join("junit.xml"));

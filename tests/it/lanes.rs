@@ -83,3 +83,48 @@ fn a_diverging_lane_is_masked_and_its_neighbours_keep_their_bits() {
         }
     }
 }
+
+/// A campaign whose chaser mass is log-normal with sigma 500, so that about a sixth of
+/// the draws overflow to inf or underflow to 0 (`sample_failed`) and lane groups hold
+/// failed runs between flown ones.
+fn with_failed_draws() -> Campaign {
+    let text = std::fs::read_to_string(repo().join("campaigns/robustness.yaml")).unwrap();
+    let from = "mass_kg: {truncated_normal: {mean: 200.0, std: 10.0, min: 170.0, max: 230.0}}";
+    assert!(text.contains(from), "robustness.yaml changed; update this test");
+    let text = text.replacen(from, "mass_kg: {log_normal: {median: 200.0, sigma: 500.0}}", 1);
+    let mut c = config::parse(&text).expect("still a valid campaign");
+    c.sim.horizon_s = 4.0;
+    c.sim.final_window_s = 1.0;
+    c
+}
+
+#[test]
+fn groups_with_failed_draws_give_the_rows_of_one_by_one_flights_in_run_order() {
+    use prox_mc::campaign::{fly_group, fly_one, fly_one_group, fly_run};
+    let c = with_failed_draws();
+    let runs = 0..40u64;
+    let one_by_one: Vec<_> = runs.clone().flat_map(|r| fly_run(&c, r)).collect();
+    let failed = one_by_one.iter().filter(|r| r.record.status.name() == "sample_failed").count();
+    assert!(failed > 0 && failed < one_by_one.len() / 2, "{failed} failed draws: the test needs some, not most");
+    // groups of four as campaigns fly them
+    let mut grouped = Vec::new();
+    for start in runs.clone().step_by(4) {
+        grouped.extend(fly_group(&c, start..start + 4));
+    }
+    let key = |r: &prox_mc::sink::RunRow| {
+        let m = r.record.metrics.map(|m| m.values().map(|v| v.map(f64::to_bits)));
+        (r.record.run, r.record.controller, r.record.status.clone(), m, r.params.map(|p| p.map(f64::to_bits)))
+    };
+    assert_eq!(grouped.iter().map(key).collect::<Vec<_>>(), one_by_one.iter().map(key).collect::<Vec<_>>());
+    let spec = &c.controllers[0];
+    let failed_runs: Vec<u64> =
+        one_by_one.iter().filter(|r| r.record.status.name() == "sample_failed").map(|r| r.record.run).collect();
+    let picked = [0u64, 5, 6, 11, 17, 23, 31, 39];
+    assert!(picked.iter().any(|r| failed_runs.contains(r)), "pick a failed run among {failed_runs:?}");
+    assert!(picked.iter().any(|r| !failed_runs.contains(r)));
+    for part in [&picked[..1], &picked[1..4], &picked[2..6], &picked[4..8]] {
+        let rows = fly_one_group(&c, part, spec);
+        let alone: Vec<_> = part.iter().map(|&r| fly_one(&c, r, spec)).collect();
+        assert_eq!(rows.iter().map(key).collect::<Vec<_>>(), alone.iter().map(key).collect::<Vec<_>>());
+    }
+}
