@@ -160,7 +160,14 @@ pub fn fly_one_group(campaign: &Campaign, runs: &[u64], spec: &ControllerSpec) -
     fly_drawn_group(campaign, &drawn, spec)
 }
 
-/// Fly the drawn scenarios of a group with `spec` in lockstep; the ones that failed to
+/// Groups of at most this many scenarios are flown one by one: a lane group costs the
+/// same with one lane as with four (about 36 ms per lane of an AFT run, 146 ms for the
+/// group, against 63 ms for one scenario alone; `four_runs/*`, `run/*` benchmarks).
+/// The records are the same bits either way.
+const SCALAR_UP_TO: usize = 2;
+
+/// Fly the drawn scenarios of a group with `spec` in lockstep (one by one when there are
+/// at most [`SCALAR_UP_TO`]); the ones that failed to
 /// draw get their `sample_failed` row. A panic anywhere in the group flies each run
 /// again on its own ([`fly_drawn`]), so that the panic is pinned on its run and the
 /// others keep their results.
@@ -177,7 +184,11 @@ fn fly_drawn_group(
             if let Some(run) = fault_panic_run().filter(|f| ok.iter().any(|(run, _)| run == f)) {
                 panic!("fault injected by PROX_MC_FAULT_PANIC_RUN={run}");
             }
-            fly_lanes(&ok, spec, &campaign.sim)
+            if ok.len() <= SCALAR_UP_TO {
+                ok.iter().map(|(run, scenario)| fly(*run, scenario, spec, &campaign.sim)).collect()
+            } else {
+                fly_lanes(&ok, spec, &campaign.sim)
+            }
         })
         .ok()
     };
