@@ -10,7 +10,7 @@
 //! the batched loop gives the bits of the scalar loop on the same scenario.
 
 use nalgebra::SimdRealField;
-pub use simba::simd::WideF64x4;
+pub use simba::simd::{WideBoolF64x4, WideF64x4};
 use wide::f64x4;
 
 /// A real number on `LANES` lanes (`SimdValue::LANES`): `f64` (one scenario) or [`WideF64x4`] (four).
@@ -30,8 +30,16 @@ pub trait Real: SimdRealField<Element = f64> + Copy {
     fn frexp1(self) -> (Self, Self);
     /// `2^k` for integer-valued lanes `k` in `[-1022, 1023]`. Exact (bit fields).
     fn exp2i(self) -> Self;
+    /// The lanes with the low 32 bits of their bit pattern cleared (fdlibm's
+    /// `INSERT_WORDS(x, hi, 0)`). Exact.
+    fn hi_word(self) -> Self;
+    /// For integer-valued lanes `n` (`|n| < 2^51`), masks of `n mod 4`: (bit 0 set, bit 1
+    /// set, bit 0 xor bit 1), the quadrant selections of `sin_cos`. Exact.
+    fn quadrant(self) -> (Self::SimdBool, Self::SimdBool, Self::SimdBool);
 }
 
+/// The high 32 bits of an f64.
+const HI_WORD: u64 = 0xffff_ffff_0000_0000;
 /// The bits of the mantissa field of an f64.
 const MANTISSA: u64 = (1 << 52) - 1;
 /// The bits of 1.0.
@@ -73,6 +81,15 @@ impl Real for f64 {
     fn exp2i(self) -> Self {
         f64::from_bits((self + (ROUNDER + 1023.0)).to_bits() << 52)
     }
+    #[inline(always)]
+    fn hi_word(self) -> Self {
+        f64::from_bits(self.to_bits() & HI_WORD)
+    }
+    #[inline(always)]
+    fn quadrant(self) -> (bool, bool, bool) {
+        let q = (self + ROUNDER).to_bits();
+        (q & 1 == 1, q & 2 == 2, (q ^ (q >> 1)) & 1 == 1)
+    }
 }
 
 impl Real for WideF64x4 {
@@ -113,6 +130,19 @@ impl Real for WideF64x4 {
     #[inline(always)]
     fn exp2i(self) -> Self {
         WideF64x4(shift_bits::<false>(self.0 + f64x4::splat(ROUNDER + 1023.0)))
+    }
+    #[inline(always)]
+    fn hi_word(self) -> Self {
+        WideF64x4(self.0 & f64x4::splat(f64::from_bits(HI_WORD)))
+    }
+    #[inline(always)]
+    fn quadrant(self) -> (WideBoolF64x4, WideBoolF64x4, WideBoolF64x4) {
+        // The low bits of n + ROUNDER hold n mod 4; as f64 bit patterns they are zero or
+        // subnormal, and a comparison with zero turns each bit into a lane mask.
+        let q = self.0 + f64x4::splat(ROUNDER);
+        let bit = |b: u64| (q & f64x4::splat(f64::from_bits(b))).simd_ne(f64x4::ZERO);
+        let (b0, b1) = (bit(1), bit(2));
+        (WideBoolF64x4(b0), WideBoolF64x4(b1), WideBoolF64x4(b0 ^ b1))
     }
 }
 

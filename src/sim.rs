@@ -3,7 +3,7 @@
 
 use crate::control::{Aft, Controller, ControllerKind, ControllerSpec, Measurement, N_ESTIMATES, PdHinf, Wrench};
 use crate::dynamics::body::{BodyParams, body_derivative, renormalise};
-use crate::dynamics::disturbance::{Wrenches, scaled_lanes};
+use crate::dynamics::disturbance::{HarmonicLanes, Wrenches, scaled_lanes};
 use crate::dynamics::{BodyState, RelativeErrors, relative_errors};
 use crate::integrate::{Ode, OdeState, rk4_step};
 use crate::lanes::{MAX_LANES, Real, WideF64x4, all_lanes};
@@ -180,6 +180,9 @@ struct LoopParams<T> {
     p_t_t: Vector3<T>,
     /// bit `i`: lane `i` has the state-dependent disturbance of Case 1
     state_dependent: u32,
+    /// the disturbance harmonics, force [N] and torque [N m]
+    force: HarmonicLanes<T>,
+    torque: HarmonicLanes<T>,
 }
 
 /// Truth model plus controller as one ODE, on `<T as SimdValue>::LANES` scenarios at once (one for
@@ -249,6 +252,8 @@ impl<'a, C: Controller<T>, T: Real> ClosedLoop<'a, C, T> {
             target: BodyParams::gather(|i| lanes[i].target),
             p_t_t: gather_vector(|i| lanes[i].docking_offset_t_m),
             state_dependent,
+            force: HarmonicLanes::gather(|i| lanes[i].disturbance.force),
+            torque: HarmonicLanes::gather(|i| lanes[i].disturbance.torque),
         };
         Self { scenarios: lanes, params, controller, harmonics: HarmonicMemo::default() }
     }
@@ -289,13 +294,10 @@ impl<'a, C: Controller<T>, T: Real> ClosedLoop<'a, C, T> {
         }
     }
 
-    /// The disturbance harmonics of every lane at `t_s` (libm `sin_cos`, lane by lane).
+    /// The disturbance harmonics of every lane at `t_s` (one `sin_cos` kernel each).
     #[inline]
     fn harmonics_at(&self, t_s: f64) -> Wrenches<T> {
-        let each: [Wrenches<f64>; MAX_LANES] = std::array::from_fn(|i| {
-            if i < <T as SimdValue>::LANES { self.scenarios[i].disturbance.harmonics(t_s) } else { Default::default() }
-        });
-        (gather_vector(|i| each[i].0), gather_vector(|i| each[i].1))
+        (self.params.force.at(t_s), self.params.torque.at(t_s))
     }
 }
 
@@ -462,7 +464,7 @@ pub const LANE_GROUP: usize = 4;
 /// Fly up to [`LANE_GROUP`] scenarios with the same `spec` in lockstep, one per SIMD lane
 /// ([`WideF64x4`]), and score each. Every lane performs the operations of [`fly`] on its
 /// scenario (the arithmetic and the kernels of `crate::transcendental` on all lanes at
-/// once; chi's `exp` shared; the harmonics' `sin_cos` lane by lane through libm), so each
+/// once; chi's `exp` shared), so each
 /// record is bit for bit the record [`fly`] returns. A lane that diverges is recorded
 /// and then held at its initial state (or at rest, where that is not finite: masked)
 /// while the others fly on. Fewer than four scenarios are padded with copies of the first, whose results are

@@ -32,6 +32,7 @@
 #![allow(clippy::excessive_precision)]
 
 use crate::lanes::{ROUNDER, Real, c};
+use simba::simd::SimdBool;
 
 const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
 const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
@@ -126,6 +127,68 @@ pub fn tanh<T: Real>(y: T) -> T {
     r.simd_copysign(y)
 }
 
+// fdlibm e_rem_pio2.c (the medium case) and k_sin.c / k_cos.c
+const INV_PIO2: f64 = 6.366_197_723_675_813_824_33e-1;
+const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
+const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
+const PIO2_2T: f64 = 2.022_266_248_795_950_631_54e-21;
+const S1: f64 = -1.666_666_666_666_663_243_48e-1;
+const S2: f64 = 8.333_333_333_322_489_461_24e-3;
+const S3: f64 = -1.984_126_982_985_794_931_34e-4;
+const S4: f64 = 2.755_731_370_707_006_767_89e-6;
+const S5: f64 = -2.505_076_025_340_686_341_95e-8;
+const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+const C1: f64 = 4.166_666_666_666_660_190_37e-2;
+const C2: f64 = -1.388_888_888_887_410_957_49e-3;
+const C3: f64 = 2.480_158_728_947_672_941_78e-5;
+const C4: f64 = -2.755_731_435_139_066_330_35e-7;
+const C5: f64 = 2.087_572_321_298_174_827_90e-9;
+const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+/// Below this `|x|` the reduction by multiples of `pi/2` with 33-bit parts is exact in its
+/// first product (`n < 2^20`); beyond it, [`sin_cos`] falls back to libm lane by lane.
+pub const SIN_COS_REDUCED_UP_TO: f64 = 1.0e6;
+
+/// `(sin x, cos x)`: fdlibm's medium-range reduction `x = n pi/2 + (y0 + y1)` (always
+/// with its second, 118-bit step, where fdlibm decides by the exponents), its `k_sin`
+/// and `k_cos` polynomials on `|y| <= pi/4` (the choice of `k_cos`'s `qx` by selection),
+/// and the quadrant from the low bits of `n`. Beyond `|x| = 1e6` (never in a closed loop
+/// of ordinary length: the argument is `omega t + phi`) libm's `sin_cos`, lane by lane.
+#[inline(always)]
+pub fn sin_cos<T: Real>(x: T) -> (T, T) {
+    let k = c::<T>;
+    let n = (x * k(INV_PIO2) + k(ROUNDER)) - k(ROUNDER);
+    // 2nd step of e_rem_pio2: r = x - n pio2_1 - n pio2_2, with the tail y1
+    let t = x - n * k(PIO2_1);
+    let w = n * k(PIO2_2);
+    let r = t - w;
+    let w = n * k(PIO2_2T) - ((t - r) - w);
+    let y0 = r - w;
+    let y1 = (r - y0) - w;
+    // k_sin(y0, y1, iy = 1)
+    let z = y0 * y0;
+    let v = z * y0;
+    let rs = k(S2) + z * (k(S3) + z * (k(S4) + z * (k(S5) + z * k(S6))));
+    let sin_r = y0 - ((z * (k(0.5) * y1 - v * rs) - y1) - v * k(S1));
+    // k_cos(y0, y1)
+    let rc = z * (k(C1) + z * (k(C2) + z * (k(C3) + z * (k(C4) + z * (k(C5) + z * k(C6))))));
+    let a = y0.simd_abs();
+    let qx = T::zero().select(a.simd_lt(k(0.3)), (y0.simd_abs() * k(0.25)).hi_word());
+    let qx = k(0.28125).select(a.simd_gt(k(0.78125)), qx);
+    let hz = k(0.5) * z - qx;
+    let cos_r = (T::one() - qx) - (hz - (z * rc - y0 * y1));
+    // quadrant n mod 4
+    let (swap, negate_sin, negate_cos) = n.quadrant();
+    let (s, c_) = (cos_r.select(swap, sin_r), sin_r.select(swap, cos_r));
+    let (s, c_) = ((-s).select(negate_sin, s), (-c_).select(negate_cos, c_));
+    let far = x.simd_abs().simd_lt(k(SIN_COS_REDUCED_UP_TO));
+    if far.all() {
+        (s, c_)
+    } else {
+        let libm = |f: fn(f64) -> f64| T::from_lanes(|i| f(x.lane(i)));
+        (s.select(far, libm(f64::sin)), c_.select(far, libm(f64::cos)))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -207,10 +270,64 @@ mod tests {
     }
 
     #[test]
+    fn sin_cos_is_within_an_ulp_of_libm_in_absolute_terms() {
+        // omega t + phi: up to 2 rad/s x a few thousand s, both signs, near multiples of
+        // pi/2 and across the k_cos switch points, and the libm fallback beyond 1e6
+        let mut x: Vec<f64> = (0..40_000).map(|i| (i as f64 - 20_000.0) * 0.1013).collect();
+        for k in -2000..2000 {
+            let m = k as f64 * std::f64::consts::FRAC_PI_2;
+            x.extend([m, m + 1e-9, m - 1e-12, m + 0.3, m - 0.78125, m + 0.7853981]);
+        }
+        x.extend([1e6, -1e6 - 3.0, 2.5e7, 1e15]);
+        for (name, pick, libm) in [("sin", 0usize, f64::sin as fn(f64) -> f64), ("cos", 1, f64::cos)] {
+            let kernel = |v: f64| if pick == 0 { sin_cos(v).0 } else { sin_cos(v).1 };
+            let lanes = |v: WideF64x4| if pick == 0 { sin_cos(v).0 } else { sin_cos(v).1 };
+            // absolute error: the harmonics are forcing terms, not divided by anything
+            let (e, at) = check(&x, kernel, lanes, |v| libm(v));
+            let abs = x.iter().map(|&v| (kernel(v) - libm(v)).abs()).fold(0.0f64, f64::max);
+            eprintln!("{name}: largest absolute error {abs:.2e}; relative {e:.2e} at {at:e}");
+            assert!(abs < 2.3e-16, "{name}: absolute error {abs:e}");
+        }
+    }
+
+    #[test]
     fn constants_are_fdlibms_bits() {
         assert_eq!(LN2_HI.to_bits(), 0x3fe6_2e42_fee0_0000);
         assert_eq!(LN2_LO.to_bits(), 0x3dea_39ef_3579_3c76);
         assert_eq!(INV_LN2.to_bits(), 0x3ff7_1547_652b_82fe);
+        assert_eq!(PIO2_1.to_bits(), 0x3ff9_21fb_5440_0000);
+        assert_eq!(PIO2_2.to_bits(), 0x3dd0_b461_1a60_0000);
+        assert_eq!(INV_PIO2.to_bits(), 0x3fe4_5f30_6dc9_c883);
+        assert_eq!(PIO2_2T.to_bits(), 0x3ba3_198a_2e03_7073);
+        let published: [(f64, u64); 24] = [
+            (LG1, 0x3fe5_5555_5555_5593),
+            (LG2, 0x3fd9_9999_9997_fa04),
+            (LG3, 0x3fd2_4924_9422_9359),
+            (LG4, 0x3fcc_71c5_1d8e_78af),
+            (LG5, 0x3fc7_4664_96cb_03de),
+            (LG6, 0x3fc3_9a09_d078_c69f),
+            (LG7, 0x3fc2_f112_df3e_5244),
+            (P1, 0x3fc5_5555_5555_553e),
+            (P2, 0xbf66_c16c_16be_bd93),
+            (P3, 0x3f11_566a_af25_de2c),
+            (P4, 0xbebb_bd41_c5d2_6bf1),
+            (P5, 0x3e66_3769_72be_a4d0),
+            (S1, 0xbfc5_5555_5555_5549),
+            (S2, 0x3f81_1111_1110_f8a6),
+            (S3, 0xbf2a_01a0_19c1_61d5),
+            (S4, 0x3ec7_1de3_57b1_fe7d),
+            (S5, 0xbe5a_e5e6_8a2b_9ceb),
+            (S6, 0x3de5_d93a_5acf_d57c),
+            (C1, 0x3fa5_5555_5555_554c),
+            (C2, 0xbf56_c16c_16c1_5177),
+            (C3, 0x3efa_01a0_19cb_1590),
+            (C4, 0xbe92_7e4f_809c_52ad),
+            (C5, 0x3e21_ee9e_bdb4_b1c4),
+            (C6, 0xbda8_fae9_be88_38d4),
+        ];
+        for (k, (v, bits)) in published.iter().enumerate() {
+            assert_eq!(v.to_bits(), *bits, "constant {k}: {v:e}");
+        }
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The external disturbances of the paper's two simulation cases.
 
 use crate::lanes::Real;
+use crate::transcendental;
 use nalgebra::Vector3;
 
 /// [N], [N m] The disturbance force and torque (or their harmonics), chaser-body frame.
@@ -31,7 +32,36 @@ pub struct Harmonic {
 impl Harmonic {
     #[inline]
     fn at(&self, t_s: f64) -> Vector3<f64> {
-        let (s, c) = (self.frequency_rad_s * t_s + self.phase_rad).sin_cos();
+        HarmonicLanes::gather(|_| *self).at(t_s)
+    }
+}
+
+/// [`Harmonic`] on lanes: lane `i` is one scenario's harmonic.
+#[derive(Debug, Clone, Copy)]
+pub struct HarmonicLanes<T> {
+    /// [N] or [N m] amplitude per chaser-body axis
+    pub amplitude: Vector3<T>,
+    /// [rad/s] angular frequency
+    pub frequency_rad_s: T,
+    /// [rad] phase
+    pub phase_rad: T,
+}
+
+impl<T: Real> HarmonicLanes<T> {
+    /// Lane `i` from `each(i)`.
+    pub fn gather(each: impl Fn(usize) -> Harmonic) -> Self {
+        Self {
+            amplitude: Vector3::from_fn(|r, _| T::from_lanes(|i| each(i).amplitude[r])),
+            frequency_rad_s: T::from_lanes(|i| each(i).frequency_rad_s),
+            phase_rad: T::from_lanes(|i| each(i).phase_rad),
+        }
+    }
+
+    /// `[a1 cos(w t + phi), a2 sin(w t + phi), a3 sin(w t + phi)]` at `t_s` [s], by the
+    /// kernel of [`crate::transcendental::sin_cos`] (the same bits on every lane type).
+    #[inline]
+    pub fn at(&self, t_s: f64) -> Vector3<T> {
+        let (s, c) = transcendental::sin_cos(self.frequency_rad_s * T::splat_f64(t_s) + self.phase_rad);
         Vector3::new(self.amplitude.x * c, self.amplitude.y * s, self.amplitude.z * s)
     }
 }
