@@ -128,7 +128,8 @@ pub fn tanh<T: Real>(y: T) -> T {
 }
 
 // fdlibm e_rem_pio2.c (the medium case) and k_sin.c / k_cos.c
-const INV_PIO2: f64 = 6.366_197_723_675_813_824_33e-1;
+/// fdlibm's `invpio2`, 6.36619772367581382433e-01 (the same f64 as `FRAC_2_PI`)
+const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI;
 const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
 const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
 const PIO2_2T: f64 = 2.022_266_248_795_950_631_54e-21;
@@ -276,14 +277,14 @@ mod tests {
         let mut x: Vec<f64> = (0..40_000).map(|i| (i as f64 - 20_000.0) * 0.1013).collect();
         for k in -2000..2000 {
             let m = k as f64 * std::f64::consts::FRAC_PI_2;
-            x.extend([m, m + 1e-9, m - 1e-12, m + 0.3, m - 0.78125, m + 0.7853981]);
+            x.extend([m, m + 1e-9, m - 1e-12, m + 0.3, m - 0.78125, m + std::f64::consts::FRAC_PI_4 * 0.999_999]);
         }
         x.extend([1e6, -1e6 - 3.0, 2.5e7, 1e15]);
         for (name, pick, libm) in [("sin", 0usize, f64::sin as fn(f64) -> f64), ("cos", 1, f64::cos)] {
             let kernel = |v: f64| if pick == 0 { sin_cos(v).0 } else { sin_cos(v).1 };
             let lanes = |v: WideF64x4| if pick == 0 { sin_cos(v).0 } else { sin_cos(v).1 };
             // absolute error: the harmonics are forcing terms, not divided by anything
-            let (e, at) = check(&x, kernel, lanes, |v| libm(v));
+            let (e, at) = check(&x, kernel, lanes, libm);
             let abs = x.iter().map(|&v| (kernel(v) - libm(v)).abs()).fold(0.0f64, f64::max);
             eprintln!("{name}: largest absolute error {abs:.2e}; relative {e:.2e} at {at:e}");
             assert!(abs < 2.3e-16, "{name}: absolute error {abs:e}");
