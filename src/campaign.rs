@@ -852,24 +852,28 @@ pub struct CheckOutcome {
     pub campaign: Campaign,
     /// the resolved campaign as YAML, every default filled in
     pub resolved_yaml: String,
-    /// [s] wall time of run 0 with every controller, timed here
+    /// [s] wall time per run with every controller, timed here on the first lane group
+    /// (runs 0 to 3, as `run` flies them)
     pub run_s: f64,
+    /// runs in the timed group
+    pub timed_runs: u64,
     /// [s] estimated wall time of the whole campaign on this machine
     pub estimate_s: f64,
     pub threads: usize,
 }
 
 /// Validate `file` (with the overrides), resolve it and estimate its run time by timing
-/// run 0. Writes nothing.
+/// the first lane group (runs 0 to 3, flown as `run` flies them). Writes nothing.
 pub fn check(file: &Path, runs: Option<u64>, seed: Option<u64>) -> Result<CheckOutcome, Error> {
     let mut campaign = config::load(file)?;
     campaign.override_with(runs, seed)?;
     let resolved_yaml = serde_saphyr::to_string(&campaign.resolved)
         .map_err(|e| Error::Internal(format!("cannot print the resolved campaign: {e}")))?;
+    let timed_runs = campaign.runs.clamp(1, LANE_GROUP as u64);
     let t0 = Instant::now();
-    let _ = fly_run(&campaign, 0);
-    let run_s = t0.elapsed().as_secs_f64();
+    let _ = fly_group(&campaign, 0..timed_runs);
+    let run_s = t0.elapsed().as_secs_f64() / timed_runs as f64;
     let threads = rayon::current_num_threads();
     let estimate_s = run_s * campaign.runs as f64 / threads.min(campaign.runs as usize).max(1) as f64;
-    Ok(CheckOutcome { campaign, resolved_yaml, run_s, estimate_s, threads })
+    Ok(CheckOutcome { campaign, resolved_yaml, run_s, timed_runs, estimate_s, threads })
 }

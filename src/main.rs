@@ -190,11 +190,12 @@ fn main() -> ExitCode {
             Ok(o) => {
                 print!("{}", o.resolved_yaml);
                 println!(
-                    "# valid. estimated run time: {:.1} s ({} runs x {:.1} ms for run 0 with {} controller(s), on {} thread(s))",
+                    "# valid. estimated run time: {:.1} s ({} runs x {:.1} ms per run with {} controller(s), timed on {}, on {} thread(s))",
                     o.estimate_s,
                     o.campaign.runs,
                     o.run_s * 1e3,
                     o.campaign.controllers.len(),
+                    if o.timed_runs == 1 { "run 0".to_string() } else { format!("runs 0-{}", o.timed_runs - 1) },
                     o.threads
                 );
                 ExitCode::from(prox_mc::exit::OK)
