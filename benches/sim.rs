@@ -40,7 +40,7 @@ fn paper() -> (Campaign, Scenario) {
     (c, s)
 }
 
-fn bench_loop<C: prox_mc::control::Controller>(c: &mut Criterion, name: &str, sys: ClosedLoop<'_, C>, h: f64) {
+fn bench_loop<C: prox_mc::control::Controller>(c: &mut Criterion, name: &str, sys: ClosedLoop<C>, h: f64) {
     let x0 = sys.initial_state();
     c.bench_function(&format!("rhs/{name}"), |b| b.iter(|| black_box(sys.deriv(black_box(0.5), black_box(&x0)))));
     c.bench_function(&format!("rk4_step/{name}"), |b| {

@@ -215,6 +215,14 @@ pub fn c<T: Real>(x: f64) -> T {
     T::splat_f64(x)
 }
 
+/// The matrix (or vector) whose lane `i` is `each(i)`: the constants of a lane group
+/// gathered from its scenarios.
+pub fn gather<T: Real, const R: usize, const C: usize>(
+    each: impl Fn(usize) -> nalgebra::SMatrix<f64, R, C>,
+) -> nalgebra::SMatrix<T, R, C> {
+    nalgebra::SMatrix::from_fn(|r, k| T::from_lanes(|i| each(i)[(r, k)]))
+}
+
 /// Bit mask with the lowest `lanes` bits set.
 #[inline]
 pub fn all_lanes(lanes: usize) -> u32 {

@@ -6,7 +6,7 @@ use crate::dynamics::body::{BodyParams, body_derivative, renormalise};
 use crate::dynamics::disturbance::{HarmonicLanes, Wrenches, scaled_lanes};
 use crate::dynamics::{BodyState, RelativeErrors, relative_errors};
 use crate::integrate::{Ode, OdeState, rk4_step};
-use crate::lanes::{MAX_LANES, Real, WideF64x4, all_lanes};
+use crate::lanes::{MAX_LANES, Real, WideF64x4, all_lanes, gather};
 use crate::metrics::{EffortSummary, ErrorObserver, ErrorSummary};
 use crate::scenario::{Scenario, SimOptions};
 use nalgebra::{Matrix3, Quaternion, Vector3};
@@ -170,10 +170,13 @@ pub struct LoopAux<T: Real = f64> {
     pub tau_norm_nm: T,
 }
 
-/// The truth-model constants of the closed loop on lanes, gathered once per run (or lane
-/// group) from the scenarios.
+/// The truth-model constants and initial states of the closed loop on lanes, gathered
+/// once per run (or lane group) from the scenarios.
 #[derive(Debug, Clone, Copy)]
 struct LoopParams<T> {
+    /// the states at t = 0
+    chaser0: BodyState<T>,
+    target0: BodyState<T>,
     chaser: BodyParams<T>,
     target: BodyParams<T>,
     /// [m] docking offset `p_t`, target frame
@@ -185,10 +188,9 @@ struct LoopParams<T> {
     torque: HarmonicLanes<T>,
 }
 
-/// Truth model plus controller as one ODE, on `<T as SimdValue>::LANES` scenarios at once (one for
-/// `T = f64`; four in lockstep for [`WideF64x4`], one per SIMD lane).
-pub struct ClosedLoop<'a, C, T: Real = f64> {
-    scenarios: [&'a Scenario; MAX_LANES],
+/// Truth model plus controller as one ODE, on as many scenarios as `T` has lanes (one
+/// for `T = f64`; four in lockstep for [`WideF64x4`], one per SIMD lane).
+pub struct ClosedLoop<C, T: Real = f64> {
     params: LoopParams<T>,
     pub controller: C,
     harmonics: HarmonicMemo<T>,
@@ -228,39 +230,36 @@ impl<T: Real> HarmonicMemo<T> {
     }
 }
 
-impl<'a, C: Controller> ClosedLoop<'a, C> {
+impl<C: Controller> ClosedLoop<C> {
     /// The loop of one scenario.
-    pub fn new(scenario: &'a Scenario, controller: C) -> Self {
+    pub fn new(scenario: &Scenario, controller: C) -> Self {
         Self::gather(&[scenario], controller)
     }
 }
 
-impl<'a, C: Controller<T>, T: Real> ClosedLoop<'a, C, T> {
-    /// The loop of `<T as SimdValue>::LANES` scenarios, lane `i` flying `scenarios[i]`; `controller` must
-    /// have been built for the same lanes (its docking offsets).
+impl<C: Controller<T>, T: Real> ClosedLoop<C, T> {
+    /// The loop of one scenario per lane of `T`, lane `i` flying `scenarios[i]`;
+    /// `controller` must have been built for the same lanes (its docking offsets).
     ///
     /// # Panics
-    /// If `scenarios` does not hold exactly `<T as SimdValue>::LANES` scenarios.
-    pub fn gather(scenarios: &[&'a Scenario], controller: C) -> Self {
+    /// If `scenarios` does not hold exactly one scenario per lane.
+    pub fn gather(scenarios: &[&Scenario], controller: C) -> Self {
         assert_eq!(scenarios.len(), <T as SimdValue>::LANES, "one scenario per lane");
         let lanes: [&Scenario; MAX_LANES] = std::array::from_fn(|i| scenarios[i.min(<T as SimdValue>::LANES - 1)]);
         let state_dependent = (0..<T as SimdValue>::LANES)
             .map(|i| lanes[i].disturbance.state_dependent_lanes() << i)
             .fold(0, |a, b| a | b);
         let params = LoopParams {
+            chaser0: BodyState::gather(|i| lanes[i].chaser0),
+            target0: BodyState::gather(|i| lanes[i].target0),
             chaser: BodyParams::gather(|i| lanes[i].chaser),
             target: BodyParams::gather(|i| lanes[i].target),
-            p_t_t: gather_vector(|i| lanes[i].docking_offset_t_m),
+            p_t_t: gather(|i| lanes[i].docking_offset_t_m),
             state_dependent,
             force: HarmonicLanes::gather(|i| lanes[i].disturbance.force),
             torque: HarmonicLanes::gather(|i| lanes[i].disturbance.torque),
         };
-        Self { scenarios: lanes, params, controller, harmonics: HarmonicMemo::default() }
-    }
-
-    /// The scenario flown on lane `lane`.
-    pub fn scenario(&self, lane: usize) -> &'a Scenario {
-        self.scenarios[lane]
+        Self { params, controller, harmonics: HarmonicMemo::default() }
     }
 
     /// [m] The docking offsets `p_t`, target frame, on lanes.
@@ -287,8 +286,8 @@ impl<'a, C: Controller<T>, T: Real> ClosedLoop<'a, C, T> {
 
     pub fn initial_state(&self) -> LoopState<C::Adaptive, T> {
         LoopState {
-            chaser: BodyState::gather(|i| self.scenarios[i].chaser0),
-            target: BodyState::gather(|i| self.scenarios[i].target0),
+            chaser: self.params.chaser0,
+            target: self.params.target0,
             adaptive: self.controller.initial(),
             effort: Vector3::zeros(),
         }
@@ -299,12 +298,6 @@ impl<'a, C: Controller<T>, T: Real> ClosedLoop<'a, C, T> {
     fn harmonics_at(&self, t_s: f64) -> Wrenches<T> {
         (self.params.force.at(t_s), self.params.torque.at(t_s))
     }
-}
-
-/// The vector whose lane `i` is `each(i)`.
-#[inline]
-fn gather_vector<T: Real>(each: impl Fn(usize) -> Vector3<f64>) -> Vector3<T> {
-    Vector3::from_fn(|r, _| T::from_lanes(|i| each(i)[r]))
 }
 
 /// Lane `i` of a vector.
@@ -324,7 +317,7 @@ fn lane_errors<T: Real>(e: &RelativeErrors<T>, i: usize) -> RelativeErrors<f64> 
     }
 }
 
-impl<C: Controller<T>, T: Real> Ode for ClosedLoop<'_, C, T> {
+impl<C: Controller<T>, T: Real> Ode for ClosedLoop<C, T> {
     type State = LoopState<C::Adaptive, T>;
     type Aux = LoopAux<T>;
 
@@ -478,7 +471,7 @@ pub fn fly_lanes(runs: &[(u64, &Scenario)], spec: &ControllerSpec, opts: &SimOpt
     let kind = spec.kind();
     let results = match *spec {
         ControllerSpec::Aft { gains, initial } => {
-            let p_t = gather_vector::<WideF64x4>(|i| lanes[i].docking_offset_t_m);
+            let p_t = gather::<WideF64x4, 3, 1>(|i| lanes[i].docking_offset_t_m);
             integrate_loop(ClosedLoop::gather(&lanes, Aft::new(gains, initial, p_t)), kind, opts, &mut NoTrace)
         }
         ControllerSpec::PdHinf { gains } => {
@@ -514,7 +507,7 @@ type LaneResult = (RunStatus, Option<RunMetrics>);
 /// Fly the loop over the horizon and score every lane; entries past `<T as SimdValue>::LANES` are
 /// unused. The observer sees every lane that is still flying.
 fn integrate_loop<C: Controller<T>, T: Real, O: Observer>(
-    sys: ClosedLoop<'_, C, T>,
+    sys: ClosedLoop<C, T>,
     kind: ControllerKind,
     opts: &SimOptions,
     obs: &mut O,

@@ -1,7 +1,7 @@
 //! The two rigid bodies of the truth model, eqs. (1)-(8).
 
 use super::quat::kinematics;
-use crate::lanes::{Real, c};
+use crate::lanes::{Real, c, gather};
 use nalgebra::{Matrix3, Quaternion, Vector3, Vector6};
 
 /// Why a 3x3 matrix is not the inertia tensor of a rigid body.
@@ -130,13 +130,11 @@ impl<T: Real> BodyState<T> {
 
     /// The states of `T::LANES` bodies, lane `i` from `each(i)`.
     pub fn gather(each: impl Fn(usize) -> BodyState<f64>) -> Self {
-        let v =
-            |f: &dyn Fn(&BodyState<f64>) -> Vector3<f64>| Vector3::from_fn(|r, _| T::from_lanes(|i| f(&each(i))[r]));
         Self {
-            r_b: v(&|b| b.r_b),
-            v_b: v(&|b| b.v_b),
-            q_bi: Quaternion::from(nalgebra::Vector4::from_fn(|r, _| T::from_lanes(|i| each(i).q_bi.coords[r]))),
-            w_b: v(&|b| b.w_b),
+            r_b: gather(|i| each(i).r_b),
+            v_b: gather(|i| each(i).v_b),
+            q_bi: Quaternion::from(gather(|i| each(i).q_bi.coords)),
+            w_b: gather(|i| each(i).w_b),
         }
     }
 }
@@ -179,13 +177,10 @@ pub struct BodyParams<T = f64> {
 impl<T: Real> BodyParams<T> {
     /// The parameters of `T::LANES` bodies, lane `i` from `each(i)`.
     pub fn gather(each: impl Fn(usize) -> MassProperties) -> Self {
-        let m = |f: &dyn Fn(&MassProperties) -> Matrix3<f64>| {
-            Matrix3::from_fn(|r, k| T::from_lanes(|i| f(&each(i))[(r, k)]))
-        };
         Self {
             mass_kg: T::from_lanes(|i| each(i).mass_kg),
-            j: m(&|p| *p.inertia.matrix()),
-            j_inv: m(&|p| *p.inertia.inverse()),
+            j: gather(|i| *each(i).inertia.matrix()),
+            j_inv: gather(|i| *each(i).inertia.inverse()),
         }
     }
 }

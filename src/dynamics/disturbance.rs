@@ -1,6 +1,6 @@
 //! The external disturbances of the paper's two simulation cases.
 
-use crate::lanes::Real;
+use crate::lanes::{self, Real};
 use crate::transcendental;
 use nalgebra::Vector3;
 
@@ -51,7 +51,7 @@ impl<T: Real> HarmonicLanes<T> {
     /// Lane `i` from `each(i)`.
     pub fn gather(each: impl Fn(usize) -> Harmonic) -> Self {
         Self {
-            amplitude: Vector3::from_fn(|r, _| T::from_lanes(|i| each(i).amplitude[r])),
+            amplitude: lanes::gather(|i| each(i).amplitude),
             frequency_rad_s: T::from_lanes(|i| each(i).frequency_rad_s),
             phase_rad: T::from_lanes(|i| each(i).phase_rad),
         }

@@ -39,7 +39,7 @@ fn torque_free_target_conserves_momentum_and_energy() {
 /// Errors along the true trajectory at `t ± delta`, by integrating the closed loop from
 /// `x` with ten RK4 substeps in each direction.
 fn errors_at<C: prox_mc::control::Controller>(
-    sys: &ClosedLoop<'_, C>,
+    sys: &ClosedLoop<C>,
     t: f64,
     x: &prox_mc::sim::LoopState<C::Adaptive>,
     delta: f64,
