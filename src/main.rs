@@ -189,6 +189,14 @@ fn main() -> ExitCode {
         Command::Check { file, runs, seed } => match prox_mc::campaign::check(&file, runs, seed) {
             Ok(o) => {
                 print!("{}", o.resolved_yaml);
+                let step_s = o.campaign.sim.step_s;
+                if step_s > prox_mc::config::DEFAULT_STEP_S {
+                    println!(
+                        "# note: sim.step_s = {} ms is coarser than the accuracy-matched default {} ms; at 1 ms the README's step study found a few AFT steady-state w_e values up to 0.65% from a 0.25 ms reference (everything else within 0.1%)",
+                        step_s * 1e3,
+                        prox_mc::config::DEFAULT_STEP_S * 1e3
+                    );
+                }
                 println!(
                     "# valid. estimated run time: {:.1} s ({} runs x {:.1} ms per run with {} controller(s), timed on {}, on {} thread(s))",
                     o.estimate_s,

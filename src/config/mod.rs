@@ -22,6 +22,13 @@ use raw::*;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+/// [s] the RK4 step of a campaign that does not set `sim.step_s`: the cheapest step of the
+/// README's step study ("Step size") whose every metric, both controllers, stays within
+/// 0.1% of a 0.25 ms reference on paper case 1 and the first 200 runs of robustness.yaml.
+/// At 1 ms, the paper's setting, 4 of those 6,800 values (the AFT's steady-state w_e peak
+/// and rms of dispersed runs) are up to 0.65% off; the shipped campaigns state 1 ms.
+pub const DEFAULT_STEP_S: f64 = 5e-4;
+
 /// Largest campaign file read [bytes]; anything bigger is not a campaign.
 const MAX_FILE_BYTES: u64 = 4 << 20;
 
@@ -517,7 +524,9 @@ fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
 
     let s = &raw.sim;
     let horizon = c.positive("sim.horizon_s", s.horizon_s);
-    let step = c.positive("sim.step_s", s.step_s);
+    let step = c.positive("sim.step_s", s.step_s.unwrap_or(DEFAULT_STEP_S));
+    // A rule broken by the default step says so, since the file does not show it.
+    let defaulted = if s.step_s.is_none() { " (sim.step_s is not set: the default 0.5 ms)" } else { "" };
     let window = c.positive("sim.final_window_s", s.final_window_s);
     let default_trace = step * (0.01 / step).round().max(1.0);
     let trace_step = match s.trace_step_s {
@@ -527,9 +536,9 @@ fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
     if horizon > 0.0 && step > 0.0 && horizon.is_finite() && step.is_finite() {
         let n = horizon / step;
         if n > 1e9 {
-            c.fail("sim.step_s", step, format!("gives {n:.3e} steps over the horizon; the limit is 1e9"));
+            c.fail("sim.step_s", step, format!("gives {n:.3e} steps over the horizon; the limit is 1e9{defaulted}"));
         } else {
-            let rule = format!("must divide sim.horizon_s = {horizon} s into a whole number of steps");
+            let rule = format!("must divide sim.horizon_s = {horizon} s into a whole number of steps{defaulted}");
             c.whole_steps("sim.step_s", step, n, rule);
         }
         let rule = || format!("must be a whole multiple of sim.step_s = {step} s");
@@ -596,6 +605,7 @@ fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
             thresholds,
             resolved: {
                 let mut resolved = raw.clone();
+                resolved.sim.step_s = Some(step);
                 resolved.sim.trace_step_s = Some(trace_step);
                 resolved
             },

@@ -272,8 +272,11 @@ pub struct RawPdHinfGains {
 pub struct RawSim {
     /// [s] simulated duration
     pub horizon_s: f64,
-    /// [s] fixed RK4 step
-    pub step_s: f64,
+    /// [s] fixed RK4 step. Default: 0.5 ms ([`super::DEFAULT_STEP_S`]), the cheapest step
+    /// of the README's step study whose every metric stays within 0.1% of a 0.25 ms
+    /// reference on paper case 1 and robustness.yaml. The paper's own setting is 1 ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step_s: Option<f64>,
     /// [s] final window of the steady-state peak and rms
     pub final_window_s: f64,
     /// [s] spacing of trace.parquet rows (`prox-mc sim`); a whole multiple of `step_s`.

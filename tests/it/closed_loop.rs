@@ -1,6 +1,7 @@
 //! The closed loop: step halving, divergence handling, and the README's tables.
 
 use super::common::{campaign, read, repo};
+use prox_mc::config::DEFAULT_STEP_S;
 use prox_mc::control::{ControllerSpec, PdHinfGains};
 use prox_mc::nominal::fly_nominal;
 use prox_mc::sim::{ERROR_NAMES, RunStatus, fly};
@@ -64,26 +65,52 @@ fn worst(a: &prox_mc::sim::RunRecord, b: &prox_mc::sim::RunRecord) -> (f64, Stri
     out
 }
 
-/// The step-size study's criterion (README, "Step size"): at the default 1 ms step every
-/// metric of both paper cases, both controllers, is within 0.1% of a 0.25 ms reference.
-/// (Optimised build: this test profile is the one profile, crate at opt-level 2.)
+/// The step-size study's criterion (README, "Step size"): at the default step
+/// ([`DEFAULT_STEP_S`], what a campaign without `sim.step_s` flies) every metric of both
+/// controllers is within 0.1% of a 0.25 ms reference, on both paper cases and on eight
+/// dispersed runs of robustness.yaml around run 167, the study's worst. The paper's own
+/// 1 ms meets it on the paper cases too. (Optimised build: this test profile is the one
+/// profile, crate at opt-level 2.)
 #[test]
-fn the_default_step_is_within_a_tenth_of_a_percent_of_a_quarter_millisecond_on_the_paper_cases() {
+fn the_default_step_is_within_a_tenth_of_a_percent_of_a_quarter_millisecond() {
+    assert_eq!(DEFAULT_STEP_S, 5e-4);
     for file in ["paper_case1.yaml", "paper_case2.yaml"] {
         let c = campaign(file);
         assert_eq!(c.sim.step_s, 1e-3, "the shipped step");
         let mut fine = c.sim;
         fine.step_s = 2.5e-4;
+        let mut default = c.sim;
+        default.step_s = DEFAULT_STEP_S;
         for spec in &c.controllers {
-            let (d, name) = worst(&fly(0, &c.scenario, spec, &c.sim), &fly(0, &c.scenario, spec, &fine));
-            assert!(d <= 1e-3, "{file} {} {name}: {d:e}", spec.kind().name());
+            let reference = fly(0, &c.scenario, spec, &fine);
+            for opts in [&c.sim, &default] {
+                let (d, name) = worst(&fly(0, &c.scenario, spec, opts), &reference);
+                assert!(d <= 1e-3, "{file} {} {name} at {} ms: {d:e}", spec.kind().name(), opts.step_s * 1e3);
+            }
+        }
+    }
+    let c = prox_mc::config::load(&repo().join("campaigns/robustness.yaml")).unwrap();
+    let at = |step_s: f64| {
+        let mut c = c.clone();
+        c.sim.step_s = step_s;
+        c
+    };
+    let (default, fine) = (at(DEFAULT_STEP_S), at(2.5e-4));
+    for run in 164..172 {
+        for spec in &c.controllers {
+            let a = prox_mc::campaign::fly_one(&default, run, spec).record;
+            let b = prox_mc::campaign::fly_one(&fine, run, spec).record;
+            assert!(a.metrics.is_some() && b.metrics.is_some(), "run {run} did not complete");
+            let (d, name) = worst(&a, &b);
+            assert!(d <= 1e-3, "robustness run {run} {} {name}: {d:e}", spec.kind().name());
         }
     }
 }
 
 /// The study's exception, kept true by this test: in dispersed run 167 of robustness.yaml
-/// the AFT's steady-state w_e peak (a chatter of the sig^alpha terms at about 1e-4 rad/s)
-/// moves by more than 0.1% from 0.25 ms to 1 ms, and by less than 0.1% at 0.5 ms.
+/// the AFT's steady-state w_e peak (6e-5 rad/s, reached as two components of w_e cross
+/// zero, where the slope of the sig^alpha terms is unbounded) moves by more than 0.1% from
+/// 0.25 ms to 1 ms, and by less than 0.1% at 0.5 ms, the default.
 #[test]
 fn the_aft_steady_rate_peak_of_run_167_needs_half_a_millisecond_for_a_tenth_of_a_percent() {
     let c = prox_mc::config::load(&repo().join("campaigns/robustness.yaml")).unwrap();

@@ -242,6 +242,31 @@ fn the_trace_step_default_follows_the_step() {
     assert_eq!(parse(&smoke_text()).trace_step_s, 0.01);
 }
 
+/// A campaign without `sim.step_s` flies the accuracy-matched default, the resolved file
+/// states it, and a horizon the default does not divide is refused with the default named.
+#[test]
+fn an_omitted_step_is_the_accuracy_matched_default() {
+    let text = smoke_text();
+    let line = text.lines().find(|l| l.trim_start().starts_with("step_s:")).expect("the smoke file sets step_s");
+    let without = text.replace(&format!("{line}\n"), "");
+    assert!(!without.contains("\n  step_s:"), "{without}");
+    let c = parse(&without);
+    assert_eq!(c.sim.step_s, config::DEFAULT_STEP_S);
+    assert_eq!(c.resolved.sim.step_s, Some(config::DEFAULT_STEP_S));
+    assert_eq!(c.sim.steps(), 80_000, "40 s at 0.5 ms");
+    let printed = serde_saphyr::to_string(&c.resolved).unwrap();
+    assert_eq!(parse(&printed).sim.step_s, config::DEFAULT_STEP_S, "{printed}");
+    let errors = invalid(&without.replace("horizon_s: 40.0", "horizon_s: 40.0002"));
+    assert!(
+        errors
+            .iter()
+            .any(|e| e.contains("sim.step_s") && e.contains("whole number of steps") && e.contains("default 0.5 ms")),
+        "{errors:?}"
+    );
+    // A step the file states is used as written.
+    assert_eq!(parse(&text).sim.step_s, 1e-3);
+}
+
 /// A tiny restricted-Haar cone keeps its precision (series form of t - sin t).
 #[test]
 fn a_tiny_attitude_cone_is_not_collapsed() {
