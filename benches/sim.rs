@@ -17,7 +17,13 @@
 //! - `four_runs/*`: four robustness scenarios per controller, one by one and as one lane
 //!   group;
 //! - `transcendental/*`: four values of `sig^alpha` and of `tanh` by libm and by the
-//!   kernels of `prox_mc::transcendental` one at a time, and by one four-lane call.
+//!   kernels of `prox_mc::transcendental` one at a time, and by one four-lane call;
+//! - `machine/*` (x86-64 only): what this core can issue, for the README's arithmetic of
+//!   the throughput target. `dependent_adds_1000`: 1,000 integer additions, each waiting
+//!   for the last (one cycle each), so its time is 1,000 cycles and gives the clock the
+//!   loop runs at; `sse2_mul_add_1000`: 1,000 iterations of 8 `mulpd` and 6 `addpd` on
+//!   14 independent registers (enough chains to cover their latencies), so its time gives
+//!   the packed-double arithmetic instructions the core retires per cycle.
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use prox_mc::campaign::{fly_group, fly_run};
@@ -151,5 +157,74 @@ fn transcendental(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, micro, runs, campaign, lanes, transcendental);
+/// 1,000 dependent 64-bit register additions (ten per iteration of a counted loop whose
+/// own `dec`/`jnz` run beside them): 1,000 cycles. Register plus register, since recent
+/// cores fold chains of `add reg, imm` at rename (measured: 65 ns per 1,000 here).
+#[cfg(target_arch = "x86_64")]
+fn dependent_adds_1000(x: u64, y: u64) -> u64 {
+    let (mut x, mut i) = (x, 100u64);
+    // SAFETY: register-only arithmetic on the two operands; no memory, no stack.
+    unsafe {
+        std::arch::asm!(
+            "2:",
+            ".rept 10",
+            "add {x}, {y}",
+            ".endr",
+            "dec {i}",
+            "jnz 2b",
+            x = inout(reg) x,
+            y = in(reg) y,
+            i = inout(reg) i,
+            options(nomem, nostack),
+        );
+    }
+    black_box(i);
+    x
+}
+
+/// 1,000 iterations of 8 `mulpd` (by 1.0) and 6 `addpd` (of 0.0) on 14 independent
+/// registers: 14,000 packed-double instructions, 28,000 flops, values unchanged.
+#[cfg(target_arch = "x86_64")]
+fn sse2_mul_add_1000(one: f64) {
+    use std::arch::x86_64::{__m128d, _mm_set1_pd};
+    // SAFETY: SSE2 is part of the x86-64 baseline.
+    let one: __m128d = unsafe { _mm_set1_pd(one) };
+    // SAFETY: register-only arithmetic; every register written is declared clobbered.
+    unsafe {
+        std::arch::asm!(
+            "movapd xmm0, {one}", "movapd xmm1, {one}", "movapd xmm2, {one}", "movapd xmm3, {one}",
+            "movapd xmm4, {one}", "movapd xmm5, {one}", "movapd xmm6, {one}", "movapd xmm7, {one}",
+            "xorpd xmm8, xmm8", "xorpd xmm9, xmm9", "xorpd xmm10, xmm10", "xorpd xmm11, xmm11",
+            "xorpd xmm12, xmm12", "xorpd xmm13, xmm13", "xorpd xmm15, xmm15",
+            "mov {i}, 1000",
+            "2:",
+            "mulpd xmm0, {one}", "addpd xmm8, xmm15", "mulpd xmm1, {one}", "addpd xmm9, xmm15",
+            "mulpd xmm2, {one}", "addpd xmm10, xmm15", "mulpd xmm3, {one}", "addpd xmm11, xmm15",
+            "mulpd xmm4, {one}", "addpd xmm12, xmm15", "mulpd xmm5, {one}", "addpd xmm13, xmm15",
+            "mulpd xmm6, {one}", "mulpd xmm7, {one}",
+            "dec {i}",
+            "jnz 2b",
+            one = in(xmm_reg) one,
+            i = out(reg) _,
+            out("xmm0") _, out("xmm1") _, out("xmm2") _, out("xmm3") _, out("xmm4") _,
+            out("xmm5") _, out("xmm6") _, out("xmm7") _, out("xmm8") _, out("xmm9") _,
+            out("xmm10") _, out("xmm11") _, out("xmm12") _, out("xmm13") _, out("xmm15") _,
+            options(nomem, nostack),
+        );
+    }
+}
+
+fn machine(c: &mut Criterion) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let mut g = c.benchmark_group("machine");
+        g.bench_function("dependent_adds_1000", |b| b.iter(|| dependent_adds_1000(black_box(1), black_box(1))));
+        g.bench_function("sse2_mul_add_1000", |b| b.iter(|| sse2_mul_add_1000(black_box(1.0))));
+        g.finish();
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = c;
+}
+
+criterion_group!(benches, micro, runs, campaign, lanes, transcendental, machine);
 criterion_main!(benches);
