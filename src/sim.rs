@@ -201,30 +201,31 @@ pub struct ClosedLoop<C, T: Real = f64> {
 /// at t + h, so two of every four evaluations are repeats. The values are the same bits
 /// as recomputing them.
 struct HarmonicMemo<T> {
-    slots: Cell<[Option<Memoised<T>>; 2]>,
+    /// the bits of each slot's time, `None` while empty
+    times: [Cell<Option<u64>>; 2],
+    values: [Cell<Wrenches<T>>; 2],
     oldest: Cell<usize>,
 }
 
-/// [s] a time and the harmonics at it.
-type Memoised<T> = (f64, Wrenches<T>);
-
 impl<T: Real> Default for HarmonicMemo<T> {
     fn default() -> Self {
-        Self { slots: Cell::new([None; 2]), oldest: Cell::new(0) }
+        let zero = || Cell::new((Vector3::zeros(), Vector3::zeros()));
+        Self { times: [Cell::new(None), Cell::new(None)], values: [zero(), zero()], oldest: Cell::new(0) }
     }
 }
 
 impl<T: Real> HarmonicMemo<T> {
+    /// Slot by slot, so that a lookup copies one value rather than the whole memo.
     #[inline]
     fn get(&self, t_s: f64, compute: impl FnOnce() -> Wrenches<T>) -> Wrenches<T> {
-        let mut slots = self.slots.get();
-        if let Some((_, h)) = slots.iter().flatten().find(|(t, _)| t.to_bits() == t_s.to_bits()) {
-            return *h;
+        let bits = Some(t_s.to_bits());
+        if let Some(k) = (0..2).find(|&k| self.times[k].get() == bits) {
+            return self.values[k].get();
         }
         let h = compute();
         let k = self.oldest.get();
-        slots[k] = Some((t_s, h));
-        self.slots.set(slots);
+        self.times[k].set(bits);
+        self.values[k].set(h);
         self.oldest.set(1 - k);
         h
     }
