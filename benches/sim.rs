@@ -23,7 +23,8 @@
 //!   for the last (one cycle each), so its time is 1,000 cycles and gives the clock the
 //!   loop runs at; `sse2_mul_add_1000`: 1,000 iterations of 8 `mulpd` and 6 `addpd` on
 //!   14 independent registers (enough chains to cover their latencies), so its time gives
-//!   the packed-double arithmetic instructions the core retires per cycle.
+//!   the packed-double arithmetic instructions the core retires per cycle;
+//!   `avx_mul_add_1000`: the same on 256-bit registers, where the CPU has AVX.
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use prox_mc::campaign::{fly_group, fly_run};
@@ -214,12 +215,53 @@ fn sse2_mul_add_1000(one: f64) {
     }
 }
 
+/// The same 14,000 instructions as [`sse2_mul_add_1000`] on 256-bit registers (`vmulpd`,
+/// `vaddpd`, four doubles each): 56,000 flops.
+///
+/// # Safety
+/// The CPU must have AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn avx_mul_add_1000(one: f64) {
+    use std::arch::x86_64::{__m256d, _mm256_set1_pd};
+    let one: __m256d = _mm256_set1_pd(one);
+    // SAFETY: register-only arithmetic; every register written is declared clobbered.
+    unsafe {
+        std::arch::asm!(
+            "vmovapd ymm0, {one}", "vmovapd ymm1, {one}", "vmovapd ymm2, {one}", "vmovapd ymm3, {one}",
+            "vmovapd ymm4, {one}", "vmovapd ymm5, {one}", "vmovapd ymm6, {one}", "vmovapd ymm7, {one}",
+            "vxorpd ymm8, ymm8, ymm8", "vxorpd ymm9, ymm9, ymm9", "vxorpd ymm10, ymm10, ymm10",
+            "vxorpd ymm11, ymm11, ymm11", "vxorpd ymm12, ymm12, ymm12", "vxorpd ymm13, ymm13, ymm13",
+            "vxorpd ymm15, ymm15, ymm15",
+            "mov {i}, 1000",
+            "2:",
+            "vmulpd ymm0, ymm0, {one}", "vaddpd ymm8, ymm8, ymm15", "vmulpd ymm1, ymm1, {one}",
+            "vaddpd ymm9, ymm9, ymm15", "vmulpd ymm2, ymm2, {one}", "vaddpd ymm10, ymm10, ymm15",
+            "vmulpd ymm3, ymm3, {one}", "vaddpd ymm11, ymm11, ymm15", "vmulpd ymm4, ymm4, {one}",
+            "vaddpd ymm12, ymm12, ymm15", "vmulpd ymm5, ymm5, {one}", "vaddpd ymm13, ymm13, ymm15",
+            "vmulpd ymm6, ymm6, {one}", "vmulpd ymm7, ymm7, {one}",
+            "dec {i}",
+            "jnz 2b",
+            one = in(ymm_reg) one,
+            i = out(reg) _,
+            out("ymm0") _, out("ymm1") _, out("ymm2") _, out("ymm3") _, out("ymm4") _,
+            out("ymm5") _, out("ymm6") _, out("ymm7") _, out("ymm8") _, out("ymm9") _,
+            out("ymm10") _, out("ymm11") _, out("ymm12") _, out("ymm13") _, out("ymm15") _,
+            options(nomem, nostack),
+        );
+    }
+}
+
 fn machine(c: &mut Criterion) {
     #[cfg(target_arch = "x86_64")]
     {
         let mut g = c.benchmark_group("machine");
         g.bench_function("dependent_adds_1000", |b| b.iter(|| dependent_adds_1000(black_box(1), black_box(1))));
         g.bench_function("sse2_mul_add_1000", |b| b.iter(|| sse2_mul_add_1000(black_box(1.0))));
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: AVX was detected.
+            g.bench_function("avx_mul_add_1000", |b| b.iter(|| unsafe { avx_mul_add_1000(black_box(1.0)) }));
+        }
         g.finish();
     }
     #[cfg(not(target_arch = "x86_64"))]

@@ -180,6 +180,7 @@ fn fly_drawn_group(
     let flown = if ok.is_empty() {
         Some(Vec::new())
     } else {
+        let _quiet = QuietPanics::new();
         std::panic::catch_unwind(|| {
             if let Some(run) = fault_panic_run().filter(|f| ok.iter().any(|(run, _)| run == f)) {
                 panic!("fault injected by PROX_MC_FAULT_PANIC_RUN={run}");
@@ -193,6 +194,7 @@ fn fly_drawn_group(
         .ok()
     };
     let Some(flown) = flown else {
+        // The group's panic went unprinted: the run that panics prints it now, once.
         return drawn.iter().map(|(run, d)| fly_drawn(campaign, *run, d, spec)).collect();
     };
     let mut records = flown.into_iter();
@@ -206,6 +208,38 @@ fn fly_drawn_group(
             Err(e) => sample_failed(*run, spec, e),
         })
         .collect()
+}
+
+thread_local! {
+    /// Set while this thread flies a lane group whose panic will be flown again run by run.
+    static QUIET_PANICS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// While alive, a panic on this thread is not printed by the panic hook (the run that
+/// panics is flown again on its own and prints it then, once). Installs, on first use, a
+/// hook that defers to the previous one unless the flag is set.
+struct QuietPanics;
+
+impl QuietPanics {
+    fn new() -> Self {
+        static HOOK: std::sync::Once = std::sync::Once::new();
+        HOOK.call_once(|| {
+            let previous = std::panic::take_hook();
+            std::panic::set_hook(Box::new(move |info| {
+                if !QUIET_PANICS.with(std::cell::Cell::get) {
+                    previous(info);
+                }
+            }));
+        });
+        QUIET_PANICS.with(|q| q.set(true));
+        Self
+    }
+}
+
+impl Drop for QuietPanics {
+    fn drop(&mut self) {
+        QUIET_PANICS.with(|q| q.set(false));
+    }
 }
 
 /// Fly run `run` of `campaign` with controller `spec` alone (gain tuning): the same

@@ -695,6 +695,9 @@ fn a_panicking_run_is_recorded_and_the_campaign_completes() {
     assert_eq!(manifest["status_counts"]["aft"]["panicked"], 1);
     assert_eq!(manifest["status_counts"]["pd_hinf"]["ok"], 7);
     assert!(stdout(&o).contains("1 panicked"), "{}", stdout(&o));
+    // Printed once per panicked record (one per controller), not again for the lane
+    // group whose panic sent its runs to be flown one by one.
+    assert_eq!(stderr(&o).matches("fault injected").count(), 2, "{}", stderr(&o));
 }
 
 /// Oracle: replay. Re-flying run 5 of a campaign from its keyed streams gives, bit for
