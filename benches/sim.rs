@@ -24,7 +24,8 @@
 //!   loop runs at; `sse2_mul_add_1000`: 1,000 iterations of 8 `mulpd` and 6 `addpd` on
 //!   14 independent registers (enough chains to cover their latencies), so its time gives
 //!   the packed-double arithmetic instructions the core retires per cycle;
-//!   `avx_mul_add_1000`: the same on 256-bit registers, where the CPU has AVX.
+//!   `avx_mul_add_1000`, `avx512_mul_add_1000`: the same on 256-bit and 512-bit
+//!   registers, where the CPU has AVX and AVX-512F.
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use prox_mc::campaign::{fly_group, fly_run};
@@ -190,6 +191,15 @@ fn sse2_mul_add_1000(one: f64) {
     use std::arch::x86_64::{__m128d, _mm_set1_pd};
     // SAFETY: SSE2 is part of the x86-64 baseline.
     let one: __m128d = unsafe { _mm_set1_pd(one) };
+    // In an AVX build the surrounding code leaves the upper halves of the ymm registers
+    // in use, and legacy SSE instructions then wait on them (measured: 1.72 against
+    // 1.34 µs); clear them first, as compiled AVX code does before calling SSE code.
+    #[cfg(target_feature = "avx")]
+    // SAFETY: `vzeroupper` only clears the upper halves of vector registers, all of
+    // which the C ABI clobber declares clobbered.
+    unsafe {
+        std::arch::asm!("vzeroupper", clobber_abi("C"), options(nomem, nostack));
+    }
     // SAFETY: register-only arithmetic; every register written is declared clobbered.
     unsafe {
         std::arch::asm!(
@@ -252,6 +262,43 @@ unsafe fn avx_mul_add_1000(one: f64) {
     }
 }
 
+/// The same 14,000 instructions as [`sse2_mul_add_1000`] on 512-bit registers (eight
+/// doubles each): 112,000 flops.
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn avx512_mul_add_1000(one: f64) {
+    use std::arch::x86_64::{__m512d, _mm512_set1_pd};
+    let one: __m512d = _mm512_set1_pd(one);
+    // SAFETY: register-only arithmetic; every register written is declared clobbered.
+    unsafe {
+        std::arch::asm!(
+            "vmovapd zmm0, {one}", "vmovapd zmm1, {one}", "vmovapd zmm2, {one}", "vmovapd zmm3, {one}",
+            "vmovapd zmm4, {one}", "vmovapd zmm5, {one}", "vmovapd zmm6, {one}", "vmovapd zmm7, {one}",
+            "vpxorq zmm8, zmm8, zmm8", "vpxorq zmm9, zmm9, zmm9", "vpxorq zmm10, zmm10, zmm10",
+            "vpxorq zmm11, zmm11, zmm11", "vpxorq zmm12, zmm12, zmm12", "vpxorq zmm13, zmm13, zmm13",
+            "vpxorq zmm15, zmm15, zmm15",
+            "mov {i}, 1000",
+            "2:",
+            "vmulpd zmm0, zmm0, {one}", "vaddpd zmm8, zmm8, zmm15", "vmulpd zmm1, zmm1, {one}",
+            "vaddpd zmm9, zmm9, zmm15", "vmulpd zmm2, zmm2, {one}", "vaddpd zmm10, zmm10, zmm15",
+            "vmulpd zmm3, zmm3, {one}", "vaddpd zmm11, zmm11, zmm15", "vmulpd zmm4, zmm4, {one}",
+            "vaddpd zmm12, zmm12, zmm15", "vmulpd zmm5, zmm5, {one}", "vaddpd zmm13, zmm13, zmm15",
+            "vmulpd zmm6, zmm6, {one}", "vmulpd zmm7, zmm7, {one}",
+            "dec {i}",
+            "jnz 2b",
+            one = in(zmm_reg) one,
+            i = out(reg) _,
+            out("zmm0") _, out("zmm1") _, out("zmm2") _, out("zmm3") _, out("zmm4") _,
+            out("zmm5") _, out("zmm6") _, out("zmm7") _, out("zmm8") _, out("zmm9") _,
+            out("zmm10") _, out("zmm11") _, out("zmm12") _, out("zmm13") _, out("zmm15") _,
+            options(nomem, nostack),
+        );
+    }
+}
+
 fn machine(c: &mut Criterion) {
     #[cfg(target_arch = "x86_64")]
     {
@@ -261,6 +308,10 @@ fn machine(c: &mut Criterion) {
         if std::arch::is_x86_feature_detected!("avx") {
             // SAFETY: AVX was detected.
             g.bench_function("avx_mul_add_1000", |b| b.iter(|| unsafe { avx_mul_add_1000(black_box(1.0)) }));
+        }
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: AVX-512F was detected.
+            g.bench_function("avx512_mul_add_1000", |b| b.iter(|| unsafe { avx512_mul_add_1000(black_box(1.0)) }));
         }
         g.finish();
     }

@@ -13,6 +13,8 @@ pub mod campaign;
 pub mod config;
 /// The AFT (eqs. 23-30) and PD-type H-infinity controllers and their gain validation.
 pub mod control;
+/// The CPU features the build needs, checked at start-up.
+pub mod cpu;
 /// Rigid-body truth model (eqs. 1-8), relative errors (13-16), disturbances.
 pub mod dynamics;
 /// CI gates: thresholds, verdicts, thresholds.json and junit.xml.

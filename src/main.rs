@@ -162,6 +162,16 @@ fn fail(e: prox_mc::Error) -> ExitCode {
 }
 
 fn main() -> ExitCode {
+    // First, before this build's vector instructions: a CPU without them would stop with
+    // SIGILL and no word of why.
+    let missing = prox_mc::cpu::missing_features();
+    if !missing.is_empty() {
+        eprintln!(
+            "error: this prox-mc was built for x86-64-v3 (the repository's .cargo/config.toml) and this CPU lacks {}; rebuild with RUSTFLAGS=\"-C target-cpu=x86-64\" (README, \"Build profile and CI\")",
+            missing.join(", ")
+        );
+        return ExitCode::from(prox_mc::exit::INTERNAL);
+    }
     let cli = Cli::parse();
     match cli.command {
         Command::Sim { file, out, force, no_plots } => {

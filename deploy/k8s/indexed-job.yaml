@@ -7,6 +7,9 @@
 #   prox-mc merge /results/robustness/shard-*-of-3 --out /results/robustness/merged
 #
 # Build an image with the prox-mc binary and the campaigns directory; set its name below.
+# The default build targets x86-64-v3 (AVX2; README, "Build profile and CI"): on older
+# nodes prox-mc exits 4 naming what the CPU lacks. Shards flown by x86-64-v3 and
+# baseline builds give the same bits, so a mixed pool merges cleanly.
 apiVersion: batch/v1
 kind: Job
 metadata:
