@@ -322,7 +322,10 @@ impl<C: Controller<T>, T: Real> Ode for ClosedLoop<C, T> {
     type State = LoopState<C::Adaptive, T>;
     type Aux = LoopAux<T>;
 
-    #[inline]
+    // Always inlined (into the step loop's first stage and RK4's three others), so that
+    // the 2.3 kB it returns is built where it is used instead of copied there: -6% of an
+    // AFT run's instructions, -4% wall time of a campaign, the same bits.
+    #[inline(always)]
     fn deriv(&self, t: f64, x: &Self::State) -> (Self::State, LoopAux<T>) {
         let p = &self.params;
         let errors = relative_errors(&x.chaser, &x.target, &p.p_t_t);
