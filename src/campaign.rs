@@ -178,12 +178,17 @@ fn fly_drawn_group(
 ) -> Vec<RunRow> {
     let ok: Vec<(u64, &Scenario)> = drawn.iter().filter_map(|(run, d)| Some((*run, d.as_ref().ok()?))).collect();
     let flown = if ok.is_empty() {
-        Some(Vec::new())
+        Ok(Vec::new())
     } else {
+        // Nothing inside calls rayon, so no other task runs on this thread while the
+        // hook is quiet.
         let _quiet = QuietPanics::new();
         std::panic::catch_unwind(|| {
             if let Some(run) = fault_panic_run().filter(|f| ok.iter().any(|(run, _)| run == f)) {
                 panic!("fault injected by PROX_MC_FAULT_PANIC_RUN={run}");
+            }
+            if let Some(run) = fault_panic_group().filter(|f| ok.iter().any(|(run, _)| run == f)) {
+                panic!("fault injected by PROX_MC_FAULT_PANIC_GROUP={run}");
             }
             if ok.len() <= SCALAR_UP_TO {
                 ok.iter().map(|(run, scenario)| fly(*run, scenario, spec, &campaign.sim)).collect()
@@ -191,11 +196,23 @@ fn fly_drawn_group(
                 fly_lanes(&ok, spec, &campaign.sim)
             }
         })
-        .ok()
     };
-    let Some(flown) = flown else {
-        // The group's panic went unprinted: the run that panics prints it now, once.
-        return drawn.iter().map(|(run, d)| fly_drawn(campaign, *run, d, spec)).collect();
+    let flown = match flown {
+        Ok(flown) => flown,
+        Err(payload) => {
+            // The group's panic went unprinted: the run that panics prints it now, once.
+            let rows: Vec<RunRow> = drawn.iter().map(|(run, d)| fly_drawn(campaign, *run, d, spec)).collect();
+            if !rows.iter().any(|r| matches!(r.record.status, RunStatus::Panicked { .. })) {
+                let runs: Vec<String> = ok.iter().map(|(run, _)| run.to_string()).collect();
+                eprintln!(
+                    "warning: the lane group of runs {} ({}) panicked, but none of them panics flown alone; their rows are the one-by-one flights': {}",
+                    runs.join(", "),
+                    spec.kind().name(),
+                    panic_message(payload.as_ref())
+                );
+            }
+            return rows;
+        }
     };
     let mut records = flown.into_iter();
     drawn
@@ -217,8 +234,11 @@ thread_local! {
 
 /// While alive, a panic on this thread is not printed by the panic hook (the run that
 /// panics is flown again on its own and prints it then, once). Installs, on first use, a
-/// hook that defers to the previous one unless the flag is set.
-struct QuietPanics;
+/// process-wide hook that defers to the previous one unless this thread's flag is set;
+/// dropping restores the flag it found, so guards nest.
+struct QuietPanics {
+    was: bool,
+}
 
 impl QuietPanics {
     fn new() -> Self {
@@ -231,14 +251,13 @@ impl QuietPanics {
                 }
             }));
         });
-        QUIET_PANICS.with(|q| q.set(true));
-        Self
+        Self { was: QUIET_PANICS.with(|q| q.replace(true)) }
     }
 }
 
 impl Drop for QuietPanics {
     fn drop(&mut self) {
-        QUIET_PANICS.with(|q| q.set(false));
+        QUIET_PANICS.with(|q| q.set(self.was));
     }
 }
 
@@ -284,6 +303,13 @@ pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 fn fault_panic_run() -> Option<u64> {
     static RUN: std::sync::OnceLock<Option<u64>> = std::sync::OnceLock::new();
     *RUN.get_or_init(|| std::env::var("PROX_MC_FAULT_PANIC_RUN").ok().and_then(|v| v.parse().ok()))
+}
+
+/// Fault injection: with `PROX_MC_FAULT_PANIC_GROUP=N`, the lane group holding run `N`
+/// panics, and run `N` flown alone does not. Read once.
+fn fault_panic_group() -> Option<u64> {
+    static RUN: std::sync::OnceLock<Option<u64>> = std::sync::OnceLock::new();
+    *RUN.get_or_init(|| std::env::var("PROX_MC_FAULT_PANIC_GROUP").ok().and_then(|v| v.parse().ok()))
 }
 
 /// Fly one drawn scenario. A panic inside the flight is caught and recorded as status

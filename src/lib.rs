@@ -13,8 +13,6 @@ pub mod campaign;
 pub mod config;
 /// The AFT (eqs. 23-30) and PD-type H-infinity controllers and their gain validation.
 pub mod control;
-/// The CPU features the build needs, checked at start-up.
-pub mod cpu;
 /// Rigid-body truth model (eqs. 1-8), relative errors (13-16), disturbances.
 pub mod dynamics;
 /// CI gates: thresholds, verdicts, thresholds.json and junit.xml.
@@ -81,7 +79,8 @@ pub mod exit {
     pub const INVALID: u8 = 2;
     /// I/O failure
     pub const IO: u8 = 3;
-    /// internal failure
+    /// internal failure; also, from `main`'s start-up CPU check, a CPU without the
+    /// instructions the build was compiled for
     pub const INTERNAL: u8 = 4;
     /// interrupted by SIGINT or SIGTERM; `--resume` continues
     pub const INTERRUPTED: u8 = 5;

@@ -9,7 +9,7 @@ const EXIT_CODES: &str = "Exit codes:
   1  a threshold gate failed (tune: no feasible candidate)
   2  invalid input or usage (nothing is written)
   3  I/O failure
-  4  internal failure
+  4  internal failure (or a CPU without the instructions this build needs)
   5  interrupted (SIGINT/SIGTERM): what is complete is kept; `run --resume` continues";
 
 #[derive(Parser)]
@@ -161,17 +161,107 @@ fn fail(e: prox_mc::Error) -> ExitCode {
     ExitCode::from(e.exit_code())
 }
 
-fn main() -> ExitCode {
-    // First, before this build's vector instructions: a CPU without them would stop with
-    // SIGILL and no word of why.
-    let missing = prox_mc::cpu::missing_features();
-    if !missing.is_empty() {
-        eprintln!(
-            "error: this prox-mc was built for x86-64-v3 (the repository's .cargo/config.toml) and this CPU lacks {}; rebuild with RUSTFLAGS=\"-C target-cpu=x86-64\" (README, \"Build profile and CI\")",
-            missing.join(", ")
-        );
-        return ExitCode::from(prox_mc::exit::INTERNAL);
+/// The start-up CPU check of an x86-64-v3 build (`.cargo/config.toml`; README, "Build
+/// profile and CI"): before `main`, as an `.init_array` constructor that the dynamic
+/// loader runs, CPUID and XGETBV are read and, if the CPU or the OS lacks any of AVX,
+/// AVX2, FMA, BMI1, BMI2, F16C, LZCNT or MOVBE, prox-mc writes [`cpu_guard::MESSAGE`] to
+/// stderr and exits with code 4, instead of dying of SIGILL at its first AVX instruction.
+///
+/// It is one `asm!` block because Rust cannot compile a single function for the baseline
+/// target: anything written in Rust here (an iterator, a `Vec`, a format) may already
+/// use AVX or BMI. The block uses only baseline instructions and Linux's `write` and
+/// `exit_group` system calls. It checks x86-64-v3 only: a build for a newer CPU (say
+/// `-C target-cpu=native` on an AVX-512 machine) is not covered. Tested under
+/// `qemu-x86_64 -cpu Nehalem` and `-cpu SandyBridge` (tests/it/cli.rs).
+#[cfg(all(target_os = "linux", target_arch = "x86_64", target_feature = "avx2"))]
+mod cpu_guard {
+    /// What an older CPU is told.
+    pub static MESSAGE: &[u8] = b"error: this prox-mc was built for x86-64-v3 (the repository's .cargo/config.toml), and this CPU or its OS lacks one or more of AVX, AVX2, FMA, BMI1, BMI2, F16C, LZCNT, MOVBE; rebuild it with RUSTFLAGS=\"-C target-cpu=x86-64\" (README, \"Build profile and CI\")\n";
+
+    /// CPUID leaf 1 ECX: FMA (12), MOVBE (22), OSXSAVE (27), AVX (28), F16C (29).
+    const LEAF1_ECX: u32 = 1 << 12 | 1 << 22 | 1 << 27 | 1 << 28 | 1 << 29;
+    /// CPUID leaf 7 sub-leaf 0 EBX: BMI1 (3), AVX2 (5), BMI2 (8).
+    const LEAF7_EBX: u32 = 1 << 3 | 1 << 5 | 1 << 8;
+    /// CPUID leaf 0x8000_0001 ECX: LZCNT (5).
+    const EXT1_ECX: u32 = 1 << 5;
+
+    extern "C" fn require_x86_64_v3() {
+        // SAFETY: CPUID exists on every x86-64 CPU; XGETBV runs only once CPUID has
+        // reported OSXSAVE; RBX, which the compiler reserves, is saved in R10 and restored
+        // on the path that returns; every other register written is declared clobbered;
+        // the failing path writes MESSAGE (a static) and ends the process.
+        unsafe {
+            std::arch::asm!(
+                "mov r10, rbx",
+                "xor eax, eax",
+                "xor ecx, ecx",
+                "cpuid",
+                "cmp eax, 7",
+                "jb 3f",
+                "mov eax, 0x80000000",
+                "xor ecx, ecx",
+                "cpuid",
+                "cmp eax, 0x80000001",
+                "jb 3f",
+                "mov eax, 1",
+                "xor ecx, ecx",
+                "cpuid",
+                "and ecx, {leaf1}",
+                "cmp ecx, {leaf1}",
+                "jne 3f",
+                "xor ecx, ecx",
+                "xgetbv",
+                "and eax, 6",
+                "cmp eax, 6",
+                "jne 3f",
+                "mov eax, 7",
+                "xor ecx, ecx",
+                "cpuid",
+                "and ebx, {leaf7}",
+                "cmp ebx, {leaf7}",
+                "jne 3f",
+                "mov eax, 0x80000001",
+                "xor ecx, ecx",
+                "cpuid",
+                "and ecx, {ext1}",
+                "cmp ecx, {ext1}",
+                "jne 3f",
+                "mov rbx, r10",
+                "jmp 4f",
+                "3:",
+                "mov eax, 1",
+                "mov edi, 2",
+                "mov rsi, r8",
+                "mov rdx, r9",
+                "syscall",
+                "mov eax, 231",
+                "mov edi, {code}",
+                "syscall",
+                "4:",
+                leaf1 = const LEAF1_ECX,
+                leaf7 = const LEAF7_EBX,
+                ext1 = const EXT1_ECX,
+                code = const prox_mc::exit::INTERNAL as u32,
+                in("r8") MESSAGE.as_ptr(),
+                in("r9") MESSAGE.len(),
+                out("rax") _,
+                out("rcx") _,
+                out("rdx") _,
+                out("rsi") _,
+                out("rdi") _,
+                out("r10") _,
+                out("r11") _,
+                options(nostack),
+            );
+        }
     }
+
+    #[used]
+    #[unsafe(link_section = ".init_array")]
+    static REQUIRE: extern "C" fn() = require_x86_64_v3;
+}
+
+fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Sim { file, out, force, no_plots } => {
@@ -202,7 +292,7 @@ fn main() -> ExitCode {
                 let step_s = o.campaign.sim.step_s;
                 if step_s > prox_mc::config::DEFAULT_STEP_S {
                     println!(
-                        "# note: sim.step_s = {} ms is coarser than the accuracy-matched default {} ms; at 1 ms the README's step study found a few AFT steady-state w_e values up to 0.65% from a 0.25 ms reference (everything else within 0.1%)",
+                        "# note: sim.step_s = {} ms is coarser than the accuracy-matched default {} ms, the cheapest step whose metrics all stay within 0.1% of a 0.25 ms reference in the README's step study; coarser steps move some AFT steady-state metrics by more (in that study up to 0.65% at 1 ms, 6% at 2 ms)",
                         step_s * 1e3,
                         prox_mc::config::DEFAULT_STEP_S * 1e3
                     );

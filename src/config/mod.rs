@@ -526,7 +526,10 @@ fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
     let horizon = c.positive("sim.horizon_s", s.horizon_s);
     let step = c.positive("sim.step_s", s.step_s.unwrap_or(DEFAULT_STEP_S));
     // A rule broken by the default step says so, since the file does not show it.
-    let defaulted = if s.step_s.is_none() { " (sim.step_s is not set: the default 0.5 ms)" } else { "" };
+    let defaulted = match s.step_s {
+        None => format!(" (sim.step_s is not set: the default {} ms)", DEFAULT_STEP_S * 1e3),
+        Some(_) => String::new(),
+    };
     let window = c.positive("sim.final_window_s", s.final_window_s);
     let default_trace = step * (0.01 / step).round().max(1.0);
     let trace_step = match s.trace_step_s {
@@ -541,7 +544,7 @@ fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
             let rule = format!("must divide sim.horizon_s = {horizon} s into a whole number of steps{defaulted}");
             c.whole_steps("sim.step_s", step, n, rule);
         }
-        let rule = || format!("must be a whole multiple of sim.step_s = {step} s");
+        let rule = || format!("must be a whole multiple of sim.step_s = {step} s{defaulted}");
         c.whole_steps("sim.final_window_s", window, window / step, rule());
         c.whole_steps("sim.trace_step_s", trace_step, trace_step / step, rule());
         if trace_step > 0.0 && trace_step.is_finite() {
@@ -565,7 +568,7 @@ fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
                     "sim.step_s",
                     step,
                     format!(
-                        "exceeds the RK4 stability limit {:.4} ms of the {} controller's stiffest adaptive law ({law}): RK4 is stable for a leakage rate lambda only when step * lambda <= 2.785",
+                        "exceeds the RK4 stability limit {:.4} ms of the {} controller's stiffest adaptive law ({law}): RK4 is stable for a leakage rate lambda only when step * lambda <= 2.785{defaulted}",
                         h_max * 1e3,
                         spec.kind().name()
                     ),

@@ -272,10 +272,11 @@ pub struct RawPdHinfGains {
 pub struct RawSim {
     /// [s] simulated duration
     pub horizon_s: f64,
-    /// [s] fixed RK4 step. Default: 0.5 ms ([`super::DEFAULT_STEP_S`]), the cheapest step
-    /// of the README's step study whose every metric stays within 0.1% of a 0.25 ms
-    /// reference on paper case 1 and robustness.yaml. The paper's own setting is 1 ms.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// [s] fixed RK4 step. Default: 0.0005 s, the cheapest step of the README's step
+    /// study whose every metric stays within 0.1% of a 0.25 ms reference on paper case 1
+    /// and robustness.yaml. The paper's own setting is 0.001 s.
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "some_number")]
+    #[schemars(with = "f64", extend("default" = 0.0005))]
     pub step_s: Option<f64>,
     /// [s] final window of the steady-state peak and rms
     pub final_window_s: f64,
@@ -289,6 +290,12 @@ pub struct RawSim {
     pub max_trace_rows: u64,
     #[serde(default)]
     pub divergence: RawDivergence,
+}
+
+/// An optional number that, when the key is there, must be a number: `step_s: null` is
+/// refused (with its line and column) rather than read as "not set".
+fn some_number<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    f64::deserialize(d).map(Some)
 }
 
 fn default_max_trace_rows() -> u64 {

@@ -700,6 +700,40 @@ fn a_panicking_run_is_recorded_and_the_campaign_completes() {
     assert_eq!(stderr(&o).matches("fault injected").count(), 2, "{}", stderr(&o));
 }
 
+/// A lane group that panics while none of its runs panics alone (fault injected with
+/// `PROX_MC_FAULT_PANIC_GROUP`) is not lost in silence: its runs' rows are the one-by-one
+/// flights' (the same runs.parquet as an undisturbed campaign), and stderr says so once
+/// per controller with the group's panic message.
+#[test]
+fn a_lane_group_panic_that_no_run_repeats_alone_is_reported_and_its_rows_kept() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = write_campaign(tmp.path(), "short.yaml", &short_smoke(&smoke_text()));
+    let (plain, faulty) = (tmp.path().join("plain"), tmp.path().join("faulty"));
+    let args = |out: &Path| {
+        [
+            "run".to_string(),
+            file.display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+            "--quiet".into(),
+            "--no-plots".into(),
+        ]
+    };
+    let a = prox_mc_env(&args(&plain).iter().map(String::as_str).collect::<Vec<_>>(), &[]);
+    let b = prox_mc_env(
+        &args(&faulty).iter().map(String::as_str).collect::<Vec<_>>(),
+        &[("PROX_MC_FAULT_PANIC_GROUP", "5")],
+    );
+    assert_eq!(a.status.code(), b.status.code(), "{}", stderr(&b));
+    let err = stderr(&b);
+    assert_eq!(err.matches("warning: the lane group of runs 4, 5, 6, 7").count(), 2, "{err}");
+    assert!(err.contains("fault injected by PROX_MC_FAULT_PANIC_GROUP=5"), "{err}");
+    assert!(!stderr(&a).contains("warning"), "{}", stderr(&a));
+    let (ra, rb) = (read_parquet(&plain.join("runs.parquet")), read_parquet(&faulty.join("runs.parquet")));
+    assert!(ra.equals_missing(&rb), "rows differ");
+    assert!(texts(&rb, "status").iter().all(|s| s == "ok"));
+}
+
 /// Oracle: replay. Re-flying run 5 of a campaign from its keyed streams gives, bit for
 /// bit, that run's rows of the campaign's runs.parquet (every column), prints the same
 /// metric values, and writes its trace.

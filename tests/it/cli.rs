@@ -1,6 +1,6 @@
 //! The `prox-mc` binary: outputs, overwrite protection, invalid input and exit codes.
 
-use super::common::{campaign, read, repo};
+use super::common::{campaign, read, repo, stderr};
 use polars::prelude::*;
 use std::path::Path;
 use std::process::{Command, Output};
@@ -239,4 +239,41 @@ fn sim_refuses_a_campaign_without_a_nominal_scenario() {
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(stderr.contains("target.attitude_q") && stderr.contains("prox-mc run"), "{stderr}");
     assert!(!out.exists(), "nothing is written");
+}
+
+/// The start-up CPU check (src/main.rs, `cpu_guard`), on emulated CPUs: a build for
+/// x86-64-v3 started on a CPU without AVX (Nehalem), without AVX2 and BMI (Sandy Bridge)
+/// or without BMI2 and MOVBE (AMD Piledriver, `Opteron_G5`) exits 4 with the message and
+/// nothing on stdout, and runs on a Haswell; a baseline build runs on all four. Needs
+/// `qemu-x86_64` (Debian package qemu-user); without it the test says so and checks
+/// only the native CPU.
+#[test]
+fn a_cpu_without_the_build_s_instructions_is_told_so_and_exits_4() {
+    let bin = env!("CARGO_BIN_EXE_prox-mc");
+    let native = Command::new(bin).arg("--version").output().unwrap();
+    assert_eq!(native.status.code(), Some(0), "{}", stderr(&native));
+    if !cfg!(all(target_os = "linux", target_arch = "x86_64")) {
+        return;
+    }
+    let Ok(probe) = Command::new("qemu-x86_64").arg("--version").output() else {
+        eprintln!("qemu-x86_64 not installed (Debian: qemu-user): CPU check tested on this CPU only");
+        return;
+    };
+    assert!(probe.status.success());
+    let v3 = cfg!(target_feature = "avx2");
+    for (cpu, has_v3) in [("Nehalem", false), ("SandyBridge", false), ("Opteron_G5", false), ("Haswell", true)] {
+        let o = Command::new("qemu-x86_64").args(["-cpu", cpu, bin, "--version"]).output().unwrap();
+        if has_v3 || !v3 {
+            assert_eq!(o.status.code(), Some(0), "{cpu}: {}", stderr(&o));
+            assert!(String::from_utf8_lossy(&o.stdout).starts_with("prox-mc "), "{cpu}");
+        } else {
+            assert_eq!(o.status.code(), Some(4), "{cpu}: {}", stderr(&o));
+            assert!(o.stdout.is_empty(), "{cpu}");
+            let err = stderr(&o);
+            assert!(
+                err.contains("built for x86-64-v3") && err.contains("RUSTFLAGS=\"-C target-cpu=x86-64\""),
+                "{cpu}: {err}"
+            );
+        }
+    }
 }

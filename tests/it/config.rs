@@ -263,6 +263,17 @@ fn an_omitted_step_is_the_accuracy_matched_default() {
             .any(|e| e.contains("sim.step_s") && e.contains("whole number of steps") && e.contains("default 0.5 ms")),
         "{errors:?}"
     );
+    // Every rule the defaulted step breaks names the default.
+    let errors = invalid(&without.replace("final_window_s: 10.0", "final_window_s: 10.0002"));
+    assert!(errors.iter().any(|e| e.contains("sim.final_window_s") && e.contains("default 0.5 ms")), "{errors:?}");
+    // An explicit null is refused, not read as "not set".
+    let errors = invalid(&text.replace(line, "  step_s: null"));
+    assert!(errors.iter().any(|e| e.contains("step_s") && e.contains("null")), "{errors:?}");
+    // The schema states the default, and it is the one the code uses.
+    let schema: serde_json::Value = serde_json::from_str(&config::json_schema()).unwrap();
+    let step = &schema["$defs"]["RawSim"]["properties"]["step_s"];
+    assert_eq!(step["default"].as_f64(), Some(config::DEFAULT_STEP_S), "{step}");
+    assert_eq!(step["type"], "number", "{step}");
     // A step the file states is used as written.
     assert_eq!(parse(&text).sim.step_s, 1e-3);
 }
