@@ -18,8 +18,11 @@ def parse(path):
     """(object, address) -> executions, from a callgrind file written with --dump-instr=yes."""
     names, counts = {}, defaultdict(int)
     ob, last, skip_next = None, 0, False
+    instr_at, cost_at = None, None
     def name(kind, rest):
         m = re.match(r"\((\d+)\)(?: (.*))?", rest)
+        if not m:  # written without name compression
+            return rest
         key = (kind, m.group(1))
         if m.group(2):
             names[key] = m.group(2)
@@ -30,6 +33,12 @@ def parse(path):
             if not line or line[0] == "#":
                 continue
             c = line[0]
+            if line.startswith("positions:"):
+                positions = line.split()[1:]
+                if "instr" not in positions:
+                    sys.exit(f"{path}: no instruction positions: record with --dump-instr=yes")
+                instr_at, cost_at = positions.index("instr"), len(positions)
+                continue
             if c.isalpha():
                 key, _, rest = line.partition("=")
                 if key == "ob":
@@ -42,7 +51,9 @@ def parse(path):
             if c not in "+-*0123456789":
                 continue
             parts = line.split()
-            p = parts[0]
+            if instr_at is None:
+                sys.exit(f"{path}: a cost line before the positions: header")
+            p = parts[instr_at]
             if p == "*":
                 addr = last
             elif p[0] in "+-":
@@ -53,8 +64,8 @@ def parse(path):
             if skip_next:
                 skip_next = False
                 continue
-            if len(parts) > 2:
-                counts[(ob, addr)] += int(parts[2])
+            if len(parts) > cost_at:
+                counts[(ob, addr)] += int(parts[cost_at])
     return counts
 
 def mnemonics(path):
@@ -80,10 +91,11 @@ CLASSES = [
     ("scalar add/sub", r"v?(add|sub)sd", 1), ("scalar mul", r"v?mulsd", 1), ("scalar div", r"v?divsd", 1),
     ("scalar sqrt", r"v?sqrtsd", 1), ("scalar min/max", r"v?(min|max)sd", 1), ("scalar fma", r"vf(n)?m(add|sub)\d+sd", 2),
     ("compares", r"v?(cmp\w*[ps]d|u?comisd)", 0), ("conversions", r"v?cvt\w+", 0),
-    ("bitwise/blend on doubles", r"v?(and|andn|or|xor|blendv?)pd", 0),
+    ("packed horizontal add/sub", r"v?(hadd|hsub|addsub)pd", 1),
+    ("bitwise/blend on vectors", r"v?(and|andn|or|xor|blendv?)pd|vp(and|andn|or|xor)[dq]?|v?pblendvb|vpternlog[dq]", 0),
 ]
 
-FLOP_CLASSES = ("add", "mul", "div", "sqrt", "min", "fma")
+FLOP_CLASSES = ("add", "mul", "div", "sqrt", "min", "fma")  # min/max count one flop per lane
 
 def main():
     small, large, pairs = sys.argv[1], sys.argv[2], float(sys.argv[3])

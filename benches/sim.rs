@@ -195,10 +195,16 @@ fn sse2_mul_add_1000(one: f64) {
     // in use, and legacy SSE instructions then wait on them (measured: 1.72 against
     // 1.34 µs); clear them first, as compiled AVX code does before calling SSE code.
     #[cfg(target_feature = "avx")]
-    // SAFETY: `vzeroupper` only clears the upper halves of vector registers, all of
-    // which the C ABI clobber declares clobbered.
+    // SAFETY: `vzeroupper` only clears the upper halves of ymm0-15, all declared
+    // clobbered (explicitly: on Windows the C ABI keeps xmm6-15).
     unsafe {
-        std::arch::asm!("vzeroupper", clobber_abi("C"), options(nomem, nostack));
+        std::arch::asm!(
+            "vzeroupper",
+            out("ymm0") _, out("ymm1") _, out("ymm2") _, out("ymm3") _, out("ymm4") _, out("ymm5") _,
+            out("ymm6") _, out("ymm7") _, out("ymm8") _, out("ymm9") _, out("ymm10") _, out("ymm11") _,
+            out("ymm12") _, out("ymm13") _, out("ymm14") _, out("ymm15") _,
+            options(nomem, nostack),
+        );
     }
     // SAFETY: register-only arithmetic; every register written is declared clobbered.
     unsafe {

@@ -161,8 +161,9 @@ pub fn fly_one_group(campaign: &Campaign, runs: &[u64], spec: &ControllerSpec) -
 }
 
 /// Groups of at most this many scenarios are flown one by one: a lane group costs the
-/// same with one lane as with four (about 36 ms per lane of an AFT run, 146 ms for the
-/// group, against 63 ms for one scenario alone; `four_runs/*`, `run/*` benchmarks).
+/// same with one lane as with four (an AFT group 90.7 ms, against 43.2 ms for one
+/// scenario alone, so two alone cost about as much as a group; `four_runs/*`, `run/*`
+/// benchmarks, x86-64-v3 build).
 /// The records are the same bits either way.
 const SCALAR_UP_TO: usize = 2;
 
