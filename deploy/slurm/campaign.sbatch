@@ -13,8 +13,8 @@
 # 4 chunks, so --array=0-3). Environment: CAMPAIGN (default campaigns/robustness.yaml),
 # OUT (default results/robustness), PROX_MC (the binary, default prox-mc on PATH). The
 # output directory must be on a file system every node sees. The default build targets
-# x86-64-v3 (AVX2; README, "Build profile and CI"): on older nodes prox-mc exits 4 naming
-# what the CPU lacks; x86-64-v3 and baseline builds give the same bits.
+# x86-64-v3 (AVX2; README, "Build profile and CI"): on older nodes prox-mc exits 4 and
+# says how to rebuild.
 #SBATCH --job-name=prox-mc
 #SBATCH --array=0-3
 #SBATCH --cpus-per-task=8
