@@ -10,7 +10,8 @@
 # The default build targets x86-64-v3 (AVX2; README, "Build profile and CI"): on older
 # nodes prox-mc exits 4 and says how to rebuild. x86-64-v3 and baseline builds gave the
 # same bits on one machine; nodes of different CPU types may differ in rare last bits
-# (the system libm's exp is chosen by CPU); merge takes each run as its shard flew it.
+# (the system libm, used by the draws and chi(t), is chosen by CPU); merge takes each
+# run as its shard flew it.
 apiVersion: batch/v1
 kind: Job
 metadata:
