@@ -303,14 +303,19 @@ pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 /// the environment, run `N` panics inside its flight (every controller). Read once.
 fn fault_panic_run() -> Option<u64> {
     static RUN: std::sync::OnceLock<Option<u64>> = std::sync::OnceLock::new();
-    *RUN.get_or_init(|| std::env::var("PROX_MC_FAULT_PANIC_RUN").ok().and_then(|v| v.parse().ok()))
+    fault_run(&RUN, "PROX_MC_FAULT_PANIC_RUN")
 }
 
 /// Fault injection: with `PROX_MC_FAULT_PANIC_GROUP=N`, the lane group holding run `N`
 /// panics, and run `N` flown alone does not. Read once.
 fn fault_panic_group() -> Option<u64> {
     static RUN: std::sync::OnceLock<Option<u64>> = std::sync::OnceLock::new();
-    *RUN.get_or_init(|| std::env::var("PROX_MC_FAULT_PANIC_GROUP").ok().and_then(|v| v.parse().ok()))
+    fault_run(&RUN, "PROX_MC_FAULT_PANIC_GROUP")
+}
+
+/// The run number in environment variable `var`, read into `cell` once.
+fn fault_run(cell: &std::sync::OnceLock<Option<u64>>, var: &str) -> Option<u64> {
+    *cell.get_or_init(|| std::env::var(var).ok().and_then(|v| v.parse().ok()))
 }
 
 /// Fly one drawn scenario. A panic inside the flight is caught and recorded as status
