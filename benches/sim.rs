@@ -28,8 +28,9 @@
 //!   registers, where the CPU has AVX and AVX-512F.
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
+use prox_mc::campaign::Campaign;
 use prox_mc::campaign::{fly_group, fly_run};
-use prox_mc::config::{self, Campaign};
+use prox_mc::config;
 use prox_mc::control::{Aft, ControllerSpec, PdHinf};
 use prox_mc::integrate::{Ode, rk4_step};
 use prox_mc::scenario::Scenario;

@@ -14,7 +14,7 @@ chaser:
     scale_with_mass: true             # multiply by drawn mass / nominal mass
   position_m: {normal_vector: {mean: [10.0, 10.0, 10.0], std: [0.5, 0.5, 0.5]}}  # one stream for the whole vector
   velocity_m_s: [0.0, {normal: {mean: 0.0, std: 0.01}}, 0.0]                      # per element: numbers or distributions
-  attitude_q: {about: [0.06, 0.69, 0.06, -0.72], angle_std_deg: 5.0}              # rotation vector ~ N(0, sigma^2 I), composed with q
+  attitude_q: {about: [0.06, 0.69, 0.06, -0.72], angle_std_deg: 5.0}              # rotation vector ~ N(0, sigma^2 I) per axis, composed with q; angle RMS sqrt(3) sigma
   rate_rad_s: {normal_vector: {mean: [0.0, 0.0, 0.0], std: [0.005, 0.005, 0.005]}}
 
 target:

@@ -67,8 +67,8 @@ controllers:
     initial_estimates:                # the paper starts every estimate at zero
       theta_hat_kgm2: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # [J11, J22, J33, J23, J13, J12] estimate
       m_hat_kg: 0.0                   # mass estimate
-      vartheta_hat: 0.0               # estimate of |J| |J_t^-1| |J_t|
-      eta_hat: 0.0                    # estimate of m |J_t|
+      vartheta_hat: 0.0               # [kg m^2] estimate of |J| |J_t^-1| |J_t|
+      eta_hat: 0.0                    # [kg] estimate of m |J_t^-1| |J_t| = m cond(J_t) (corrected eq. 22)
       c1_hat: 0.0                     # torque disturbance bound estimate
       c2_hat: 0.0                     # force disturbance bound estimate
   pd_hinf:                            # PD-type H-infinity baseline of section 4

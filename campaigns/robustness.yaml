@@ -15,7 +15,7 @@ chaser:
     scale_with_mass: true             # inertia follows the drawn mass
   position_m: {normal_vector: {mean: [10.0, 10.0, 10.0], std: [1.0, 1.0, 1.0]}}   # [m] hand-over point from far-range guidance
   velocity_m_s: {normal_vector: {mean: [0.0, 0.0, 0.0], std: [0.02, 0.02, 0.02]}} # [m/s] residual drift
-  attitude_q: {about: [0.06, 0.69, 0.06, -0.72], angle_std_deg: 10.0}             # rotation vector ~ N(0, (10 deg)^2 I) about the paper's q
+  attitude_q: {about: [0.06, 0.69, 0.06, -0.72], angle_std_deg: 10.0}             # rotation vector ~ N(0, (10 deg)^2 I) about the paper's q: per-axis sigma, so the angle is Maxwell with RMS sqrt(3) x 10 = 17.3 deg
   rate_rad_s: {normal_vector: {mean: [0.0, 0.0, 0.0], std: [0.01, 0.01, 0.01]}}   # [rad/s] residual body rate
 
 target:

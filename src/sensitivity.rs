@@ -21,9 +21,17 @@
 
 use crate::control::ControllerKind;
 use crate::scenario::PARAM_NAMES;
-use crate::sink::OutputError;
 use polars::prelude::*;
-use std::path::Path;
+
+/// A table of runs in runs.parquet's layout (one row per run and controller, in (run,
+/// controller) order), read a few columns at a time: `output::ParquetColumns` reads
+/// them from the file.
+pub trait RunColumns {
+    /// Rows in the table.
+    fn rows(&self) -> PolarsResult<usize>;
+    /// The first `rows` rows of columns `names`.
+    fn read(&self, names: &[&str], rows: usize) -> PolarsResult<DataFrame>;
+}
 
 /// The metrics whose sensitivities are computed and drawn: each error's settling time and
 /// steady-state peak, and the force and torque impulses.
@@ -135,48 +143,33 @@ pub struct CampaignData {
     pub drawn: Vec<bool>,
 }
 
-fn parquet_err(path: &Path) -> impl Fn(PolarsError) -> OutputError + '_ {
-    move |source| OutputError::Parquet { path: path.to_path_buf(), source }
-}
-
-/// The first `rows` rows of columns `names`.
-fn read_columns(path: &Path, names: &[&str], rows: usize) -> Result<DataFrame, OutputError> {
-    let file = std::fs::File::open(path).map_err(|source| OutputError::Io { path: path.to_path_buf(), source })?;
-    ParquetReader::new(file)
-        .with_columns(Some(names.iter().map(|s| s.to_string()).collect()))
-        .with_slice(Some((0, rows)))
-        .finish()
-        .map_err(parquet_err(path))
-}
-
 /// Column `name` of `df` as f64, nulls as NaN, every `nc`-th row from row `c`.
-fn f64_rows(df: &DataFrame, name: &str, c: usize, nc: usize, path: &Path) -> Result<Vec<f64>, OutputError> {
-    let col = df.column(name).and_then(|s| s.f64().cloned()).map_err(parquet_err(path))?;
+fn f64_rows(df: &DataFrame, name: &str, c: usize, nc: usize) -> PolarsResult<Vec<f64>> {
+    let col = df.column(name)?.f64()?;
     Ok(col.iter().skip(c).step_by(nc).map(|v| v.unwrap_or(f64::NAN)).collect())
 }
 
 impl CampaignData {
-    /// Read the key metrics of a runs.parquet flown with `controllers` (rows in (run,
-    /// controller) order, as `sink::RunsWriter` writes them; checked).
-    pub fn read(path: &Path, controllers: &[ControllerKind]) -> Result<Self, OutputError> {
-        Self::read_first(path, controllers, MAX_RUNS)
+    /// Read the key metrics of the runs of `source`, flown with `controllers` (rows in
+    /// (run, controller) order, as `output::RunsWriter` writes them; checked).
+    pub fn read(source: &dyn RunColumns, controllers: &[ControllerKind]) -> PolarsResult<Self> {
+        Self::read_first(source, controllers, MAX_RUNS)
     }
 
     /// [`CampaignData::read`] of the first `max_runs` runs.
-    pub fn read_first(path: &Path, controllers: &[ControllerKind], max_runs: usize) -> Result<Self, OutputError> {
+    pub fn read_first(source: &dyn RunColumns, controllers: &[ControllerKind], max_runs: usize) -> PolarsResult<Self> {
         let nc = controllers.len();
-        let rows = crate::sink::row_count(path)?;
-        let bad = |why: String| OutputError::Io { path: path.to_path_buf(), source: std::io::Error::other(why) };
+        let rows = source.rows()?;
         if nc == 0 || !rows.is_multiple_of(nc) {
-            return Err(bad(format!("{rows} rows is not a whole number of runs of {nc} controllers")));
+            polars_bail!(ComputeError: "{rows} rows is not a whole number of runs of {nc} controllers");
         }
         let (total, n) = (rows / nc, (rows / nc).min(max_runs));
-        let head = read_columns(path, &["controller", "status"], n * nc)?;
-        let column = |name: &str| head.column(name).and_then(|s| s.str().cloned()).map_err(parquet_err(path));
+        let head = source.read(&["controller", "status"], n * nc)?;
+        let column = |name: &str| head.column(name).and_then(|s| s.str().cloned());
         for (i, name) in column("controller")?.iter().enumerate() {
             let want = controllers[i % nc].name();
             if name != Some(want) {
-                return Err(bad(format!("row {i} is controller {name:?}, not {want}")));
+                polars_bail!(ComputeError: "row {i} is controller {name:?}, not {want}");
             }
         }
         let statuses = column("status")?;
@@ -186,9 +179,9 @@ impl CampaignData {
         drop(head);
         let mut values = vec![Vec::with_capacity(KEY_METRICS.len()); nc];
         for m in KEY_METRICS {
-            let df = read_columns(path, &[m], n * nc)?;
+            let df = source.read(&[m], n * nc)?;
             for (c, v) in values.iter_mut().enumerate() {
-                v.push(f64_rows(&df, m, c, nc, path)?);
+                v.push(f64_rows(&df, m, c, nc)?);
             }
         }
         Ok(Self { controllers: controllers.to_vec(), n, total, completed, values, drawn })
@@ -213,18 +206,18 @@ impl CampaignData {
 
     /// Parameter `name` (a `p_*` column or a [`DERIVED`] one) of every run, NaN where the
     /// scenario was not drawn.
-    pub fn parameter(&self, path: &Path, name: &str) -> Result<Vec<f64>, OutputError> {
+    pub fn parameter(&self, source: &dyn RunColumns, name: &str) -> PolarsResult<Vec<f64>> {
         let nc = self.controllers.len();
         let cols = |body: &str, key: &str, k: usize| -> Vec<String> {
             (1..=k).map(|i| format!("p_{body}_{key}_{i}")).collect()
         };
-        let norm = |names: &[String], other: Option<&[String]>| -> Result<Vec<f64>, OutputError> {
+        let norm = |names: &[String], other: Option<&[String]>| -> PolarsResult<Vec<f64>> {
             let mut all: Vec<&str> = names.iter().map(String::as_str).collect();
             all.extend(other.unwrap_or_default().iter().map(String::as_str));
-            let df = read_columns(path, &all, self.n * nc)?;
-            let a: Vec<Vec<f64>> = names.iter().map(|m| f64_rows(&df, m, 0, nc, path)).collect::<Result<_, _>>()?;
+            let df = source.read(&all, self.n * nc)?;
+            let a: Vec<Vec<f64>> = names.iter().map(|m| f64_rows(&df, m, 0, nc)).collect::<Result<_, _>>()?;
             let b: Vec<Vec<f64>> =
-                other.unwrap_or_default().iter().map(|m| f64_rows(&df, m, 0, nc, path)).collect::<Result<_, _>>()?;
+                other.unwrap_or_default().iter().map(|m| f64_rows(&df, m, 0, nc)).collect::<Result<_, _>>()?;
             Ok((0..self.n)
                 .map(|i| {
                     let d = |k: usize| a[k][i] - b.get(k).map_or(0.0, |b| b[i]);
@@ -239,8 +232,8 @@ impl CampaignData {
             "attitude_offset0_deg" => {
                 let (qc, qt) = (cols("chaser", "attitude_q", 4), cols("target", "attitude_q", 4));
                 let all: Vec<&str> = qc.iter().chain(&qt).map(String::as_str).collect();
-                let df = read_columns(path, &all, self.n * nc)?;
-                let q: Vec<Vec<f64>> = all.iter().map(|m| f64_rows(&df, m, 0, nc, path)).collect::<Result<_, _>>()?;
+                let df = source.read(&all, self.n * nc)?;
+                let q: Vec<Vec<f64>> = all.iter().map(|m| f64_rows(&df, m, 0, nc)).collect::<Result<_, _>>()?;
                 Ok((0..self.n)
                     .map(|i| {
                         let dot: f64 = (0..4).map(|k| q[k][i] * q[4 + k][i]).sum();
@@ -249,8 +242,8 @@ impl CampaignData {
                     .collect())
             }
             _ => {
-                let df = read_columns(path, &[name], self.n * nc)?;
-                f64_rows(&df, name, 0, nc, path)
+                let df = source.read(&[name], self.n * nc)?;
+                f64_rows(&df, name, 0, nc)
             }
         }
     }
@@ -286,8 +279,8 @@ pub struct Sensitivity {
 }
 
 impl Sensitivity {
-    /// Compute it from runs.parquet at `path` and its key metrics in `data`.
-    pub fn compute(path: &Path, data: &CampaignData) -> Result<Self, OutputError> {
+    /// Compute it from the runs of `source` and their key metrics in `data`.
+    pub fn compute(source: &dyn RunColumns, data: &CampaignData) -> PolarsResult<Self> {
         let columns: Vec<(ControllerKind, usize)> =
             data.controllers.iter().flat_map(|&c| (0..KEY_METRICS.len()).map(move |k| (c, k))).collect();
         let metric_ranks: Vec<Vec<f32>> = (0..data.controllers.len())
@@ -299,8 +292,13 @@ impl Sensitivity {
         let names =
             PARAM_NAMES.iter().map(|p| (p.as_str(), "", false)).chain(DERIVED.iter().map(|(d, u)| (*d, *u, true)));
         for (name, unit, derived) in names {
-            let x: Vec<f64> =
-                data.parameter(path, name)?.into_iter().zip(&data.drawn).filter(|(_, d)| **d).map(|(x, _)| x).collect();
+            let x: Vec<f64> = data
+                .parameter(source, name)?
+                .into_iter()
+                .zip(&data.drawn)
+                .filter(|(_, d)| **d)
+                .map(|(x, _)| x)
+                .collect();
             let varies = x.iter().all(|v| v.is_finite()) && x.windows(2).any(|w| w[0] != w[1]);
             if !varies {
                 continue;

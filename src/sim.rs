@@ -16,6 +16,10 @@ use std::cell::Cell;
 /// The four errors, in the order used everywhere (columns, tables, arrays).
 pub const ERROR_NAMES: [&str; 4] = ["q_e", "w_e", "r_e", "v_e"];
 
+/// Units of the errors, in the order of [`ERROR_NAMES`]: the attitude error is the
+/// quaternion's vector part (dimensionless), then rad/s, m and m/s.
+pub const ERROR_UNITS: [&str; 4] = ["-", "rad/s", "m", "m/s"];
+
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RunStatus {

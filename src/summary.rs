@@ -1,14 +1,15 @@
 //! summary.parquet and paired.parquet: exact statistics in memory that does not grow with
 //! the number of runs.
 //!
-//! Once the campaign has flown, [`Spool`] streams the metric values of every part of
-//! runs.parquet (`sink::RunsWriter`), in run order, into a hidden fixed-width file next to
-//! it (290 bytes per run with two controllers). [`Spool::statistics`] then
-//! streams that file a few times: once for counts, sums and extremes, then eight times to
-//! find every order statistic a quantile needs by an exact radix selection (8 bits of the
-//! order-preserving 64-bit key per pass, a 256-bin histogram per wanted rank). Memory is
-//! a few hundred kilobytes of histograms whatever the number of runs, and the results are
-//! exact, not sketches. The integration tests recompute every statistic independently from
+//! [`statistics`] takes the runs as a scan that it may repeat: once for counts, sums and
+//! extremes, then eight times to find every order statistic a quantile needs by an exact
+//! radix selection (8 bits of the order-preserving 64-bit key per pass, a 256-bin
+//! histogram per wanted rank). Memory is a few hundred kilobytes of histograms whatever
+//! the number of runs, and the results are exact, not sketches. A campaign's scan is
+//! `output::Spool`, a fixed-width file of every run's metric values (290 bytes per run
+//! with two controllers); a tune candidate's is its sides in memory ([`statistics_of`]).
+//! This module owns the summary.parquet columns ([`STAT_NAMES`]) and the rule of which
+//! statistic may be taken of which metric ([`stat_rules`]). The integration tests recompute every statistic independently from
 //! runs.parquet (sort, type-7 quantiles, two-pass std, Wilson interval).
 //!
 //! How each statistic treats runs that did not complete (status `diverged`,
@@ -28,13 +29,81 @@
 //!   default); `std` is the sample standard deviation (ddof = 1, two-pass), null below two
 //!   values; `mean` and `min` are null without values.
 
-use crate::gates::STAT_NAMES;
-use crate::sim::{METRIC_NAMES, N_METRICS, RunStatus, is_settle_metric};
-use crate::sink::{OutputDir, OutputError, RunRow};
+use crate::sim::{METRIC_NAMES, N_METRICS, RunRecord, RunStatus, is_settle_metric};
 use polars::prelude::*;
-use std::fs;
-use std::io::{BufReader, BufWriter, Read, Write};
-use std::path::{Path, PathBuf};
+
+/// The statistics of summary.parquet, in column order after `controller` and `metric`:
+/// what a gate or an objective can name.
+pub const STAT_NAMES: [&str; 14] = [
+    "count",
+    "ok_count",
+    "settled_fraction",
+    "settled_lo95",
+    "settled_hi95",
+    "mean",
+    "std",
+    "min",
+    "p05",
+    "p50",
+    "p90",
+    "p95",
+    "p99",
+    "max",
+];
+
+/// Statistics computed over the existing values only, which a failed run does not reach.
+pub const OVER_EXISTING_VALUES: [&str; 3] = ["mean", "std", "min"];
+
+/// A rule that a (metric, statistic) pair breaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StatRule {
+    /// the metric is not a runs.parquet metric
+    UnknownMetric,
+    /// the statistic is not a summary.parquet statistic
+    UnknownStatistic,
+    /// `settled_*` of a metric that is not a settling time
+    SettledOfNonSettle,
+    /// `mean`, `std` or `min` of a settling time
+    ExistingValuesOfSettle,
+}
+
+impl StatRule {
+    /// Whether the rule is about the statistic (rather than the metric).
+    pub fn on_statistic(self) -> bool {
+        !matches!(self, Self::UnknownMetric)
+    }
+
+    /// The rule, as a refusal states it.
+    pub fn text(self) -> String {
+        match self {
+            Self::UnknownMetric => format!("must be one of {}", METRIC_NAMES.join(", ")),
+            Self::UnknownStatistic => format!("must be one of {}", STAT_NAMES.join(", ")),
+            Self::SettledOfNonSettle => {
+                "settled_fraction, settled_lo95 and settled_hi95 apply only to *_settle_s metrics".into()
+            }
+            Self::ExistingValuesOfSettle => "mean, std and min of a settling time ignore the runs that never settled; gate a quantile (p50, p95, ...) or max, which count them as +inf, or settled_fraction".into(),
+        }
+    }
+}
+
+/// The rules that statistic `stat` of metric `metric` breaks (none: it may be gated,
+/// constrained or minimised). Campaign gates and tune objectives and constraints are
+/// checked by this one function.
+pub fn stat_rules(metric: &str, stat: &str) -> Vec<StatRule> {
+    let mut out = Vec::new();
+    let known_metric = METRIC_NAMES.iter().any(|m| m == metric);
+    if !known_metric {
+        out.push(StatRule::UnknownMetric);
+    }
+    if !STAT_NAMES.contains(&stat) {
+        out.push(StatRule::UnknownStatistic);
+    } else if known_metric && stat.starts_with("settled_") && !is_settle_metric(metric) {
+        out.push(StatRule::SettledOfNonSettle);
+    } else if known_metric && OVER_EXISTING_VALUES.contains(&stat) && is_settle_metric(metric) {
+        out.push(StatRule::ExistingValuesOfSettle);
+    }
+    out
+}
 
 /// The quantiles of summary.parquet, with their column names.
 const QUANTILES: [(&str, f64); 5] = [("p05", 0.05), ("p50", 0.50), ("p90", 0.90), ("p95", 0.95), ("p99", 0.99)];
@@ -45,21 +114,6 @@ const DIFF_QUANTILES: [f64; 2] = [0.5, 0.95];
 /// z of the two-sided 95% Wilson interval.
 const Z95: f64 = 1.959_963_984_540_054;
 
-/// Bytes of one controller's side of a spooled run: ok flag, presence mask, metrics.
-const SIDE_BYTES: usize = 1 + 4 + 8 * N_METRICS;
-// The presence mask is a u32.
-const _: () = assert!(N_METRICS <= 32);
-
-/// The metric values of every run, appended in run order to a hidden file in the output
-/// directory, so that the statistics need not hold the campaign in memory. The file is
-/// removed when the spool is dropped.
-pub struct Spool {
-    writer: BufWriter<fs::File>,
-    path: PathBuf,
-    controllers: usize,
-    buf: Vec<u8>,
-}
-
 /// One controller's side of a run: whether it completed, and its metric values.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Side {
@@ -69,142 +123,29 @@ pub struct Side {
 }
 
 impl Side {
-    pub fn of(row: &RunRow) -> Self {
+    pub fn of(record: &RunRecord) -> Self {
         Self {
-            ok: matches!(row.record.status, RunStatus::Ok),
-            values: row.record.metrics.as_ref().map(|m| m.values()).unwrap_or([None; N_METRICS]),
+            ok: matches!(record.status, RunStatus::Ok),
+            values: record.metrics.as_ref().map(|m| m.values()).unwrap_or([None; N_METRICS]),
         }
-    }
-}
-
-impl Spool {
-    /// Start a spool for runs flown with `controllers` controllers each.
-    pub fn create(dir: &OutputDir, controllers: usize) -> Result<Self, OutputError> {
-        let path = dir.path().join(".runs.metrics.tmp");
-        let file = fs::File::create(&path).map_err(|source| OutputError::Io { path: path.clone(), source })?;
-        Ok(Self { writer: BufWriter::new(file), path, controllers, buf: Vec::new() })
-    }
-
-    fn io(&self) -> impl Fn(std::io::Error) -> OutputError + '_ {
-        |source| OutputError::Io { path: self.path.clone(), source }
-    }
-
-    /// Append the runs of one part of runs.parquet (`sink::RunsWriter`): its rows are in
-    /// (run, controller) order, one per controller per run. `status` is called with each
-    /// row's controller index and status name.
-    pub fn write_part(&mut self, part: &Path, mut status: impl FnMut(usize, &str)) -> Result<(), OutputError> {
-        let parquet = |source| OutputError::Parquet { path: part.to_path_buf(), source };
-        let file = fs::File::open(part).map_err(|source| OutputError::Io { path: part.to_path_buf(), source })?;
-        let mut columns = vec!["run".to_string(), "status".to_string()];
-        columns.extend(METRIC_NAMES.iter().cloned());
-        let df = ParquetReader::new(file).with_columns(Some(columns)).finish().map_err(parquet)?;
-        let runs: Vec<Option<u64>> = df.column("run").and_then(|c| Ok(c.u64()?.iter().collect())).map_err(parquet)?;
-        let statuses: Vec<String> = df
-            .column("status")
-            .and_then(|c| Ok(c.str()?.iter().map(|s| s.unwrap_or_default().to_string()).collect()))
-            .map_err(parquet)?;
-        let mut metrics = Vec::with_capacity(N_METRICS);
-        for m in METRIC_NAMES.iter() {
-            let c = df.column(m).and_then(|c| Ok(c.f64()?.iter().collect::<Vec<_>>())).map_err(parquet)?;
-            metrics.push(c);
-        }
-        let nc = self.controllers;
-        if !runs.len().is_multiple_of(nc) {
-            return Err(OutputError::Io {
-                path: part.to_path_buf(),
-                source: std::io::Error::other(format!(
-                    "{} rows is not a whole number of runs of {nc} controllers",
-                    runs.len()
-                )),
-            });
-        }
-        let mut sides = vec![Side::default(); nc];
-        for first in (0..runs.len()).step_by(nc) {
-            for (c, side) in sides.iter_mut().enumerate() {
-                let i = first + c;
-                debug_assert_eq!(runs[i], runs[first]);
-                status(c, &statuses[i]);
-                *side = Side { ok: statuses[i] == "ok", values: std::array::from_fn(|k| metrics[k][i]) };
-            }
-            self.write_run(runs[first].unwrap_or_default(), &sides)?;
-        }
-        Ok(())
-    }
-
-    /// Append one run: its sides in controller order.
-    fn write_run(&mut self, run: u64, sides: &[Side]) -> Result<(), OutputError> {
-        self.buf.clear();
-        self.buf.extend_from_slice(&run.to_le_bytes());
-        for side in sides {
-            let mask = side.values.iter().enumerate().fold(0u32, |m, (k, v)| m | (u32::from(v.is_some()) << k));
-            self.buf.push(u8::from(side.ok));
-            self.buf.extend_from_slice(&mask.to_le_bytes());
-            for v in side.values {
-                self.buf.extend_from_slice(&v.unwrap_or(0.0).to_le_bytes());
-            }
-        }
-        let io = |source| OutputError::Io { path: self.path.clone(), source };
-        self.writer.write_all(&self.buf).map_err(io)
-    }
-
-    /// Stream the spooled runs once, calling `f` with each run's sides in controller order.
-    fn scan(&self, sides: &mut [Side], mut f: impl FnMut(&[Side])) -> Result<(), OutputError> {
-        let file = fs::File::open(&self.path).map_err(self.io())?;
-        let mut reader = BufReader::with_capacity(1 << 16, file);
-        let mut record = vec![0u8; 8 + SIDE_BYTES * self.controllers];
-        loop {
-            match reader.read_exact(&mut record) {
-                Ok(()) => {}
-                Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
-                    // read_exact leaves the buffer unspecified on EOF: check the file ended
-                    // on a record boundary
-                    let len = fs::metadata(&self.path).map_err(self.io())?.len();
-                    if len % record.len() as u64 != 0 {
-                        return Err(self.io()(std::io::Error::other("the spool ends inside a record")));
-                    }
-                    return Ok(());
-                }
-                Err(e) => return Err(self.io()(e)),
-            }
-            for (side, bytes) in sides.iter_mut().zip(record[8..].chunks_exact(SIDE_BYTES)) {
-                side.ok = bytes[0] == 1;
-                let mask = u32::from_le_bytes(bytes[1..5].try_into().expect("4 bytes"));
-                for (k, v) in side.values.iter_mut().enumerate() {
-                    let at = 5 + 8 * k;
-                    let x = f64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes"));
-                    *v = (mask >> k & 1 == 1).then_some(x);
-                }
-            }
-            f(sides);
-        }
-    }
-
-    /// summary.parquet and (when both controllers flew) paired.parquet, from the spooled
-    /// runs; `controllers` names the controllers in campaign order. Removes the spool.
-    pub fn statistics(mut self, controllers: &[&str]) -> Result<Statistics, OutputError> {
-        assert_eq!(controllers.len(), self.controllers);
-        self.writer.flush().map_err(self.io())?;
-        let mut sides = vec![Side::default(); self.controllers];
-        let path = self.path.clone();
-        statistics(controllers, &path, &mut |f: &mut dyn FnMut(&[Side])| self.scan(&mut sides, f))
     }
 }
 
 /// The statistics of runs in memory (`sides`: each run's sides in controller order, run
-/// after run), as [`Spool::statistics`] computes them from a spool.
-pub fn statistics_of(controllers: &[&str], sides: &[Side]) -> Result<Statistics, OutputError> {
-    statistics(controllers, Path::new("(memory)"), &mut |f: &mut dyn FnMut(&[Side])| {
+/// after run), as [`statistics`] computes them from any scan.
+pub fn statistics_of(controllers: &[&str], sides: &[Side]) -> PolarsResult<Statistics> {
+    statistics(controllers, &mut |f: &mut dyn FnMut(&[Side])| {
         sides.chunks(controllers.len()).for_each(&mut *f);
         Ok(())
     })
 }
 
 /// Calls its argument once per run, with the run's sides in controller order.
-type Scan<'a> = dyn FnMut(&mut dyn FnMut(&[Side])) -> Result<(), OutputError> + 'a;
+pub type Scan<'a, E> = dyn FnMut(&mut dyn FnMut(&[Side])) -> Result<(), E> + 'a;
 
-/// The statistics of the runs that `scan` streams (as often as it is called); `source`
-/// names them in errors.
-fn statistics(controllers: &[&str], source: &Path, scan: &mut Scan) -> Result<Statistics, OutputError> {
+/// The statistics of the runs that `scan` streams (it is called nine times, and must
+/// stream the same runs in the same order each time).
+pub fn statistics<E: From<PolarsError>>(controllers: &[&str], scan: &mut Scan<E>) -> Result<Statistics, E> {
     {
         let nc = controllers.len();
         let pair = controllers.iter().position(|c| *c == "aft").zip(controllers.iter().position(|c| *c == "pd_hinf"));
@@ -298,8 +239,7 @@ fn statistics(controllers: &[&str], source: &Path, scan: &mut Scan) -> Result<St
         }
         cols.push(Column::new("max".into(), f(&|a| (a.n_sel > 0).then_some(a.max))));
         debug_assert!(cols.iter().skip(2).map(|c| c.name().as_str()).eq(STAT_NAMES));
-        let parquet = |e| OutputError::Parquet { path: source.to_path_buf(), source: e };
-        let summary = DataFrame::new(rows, cols).map_err(parquet)?;
+        let summary = DataFrame::new(rows, cols)?;
 
         let paired = match pair {
             None => None,
@@ -323,17 +263,11 @@ fn statistics(controllers: &[&str], source: &Path, scan: &mut Scan) -> Result<St
                             .collect::<Vec<_>>(),
                     ),
                 ];
-                Some(DataFrame::new(N_METRICS, cols).map_err(parquet)?)
+                Some(DataFrame::new(N_METRICS, cols)?)
             }
         };
-        let table = SummaryTable::from_frame(&summary).map_err(parquet)?;
+        let table = SummaryTable::from_frame(&summary)?;
         Ok(Statistics { summary, paired, table })
-    }
-}
-
-impl Drop for Spool {
-    fn drop(&mut self) {
-        let _ = fs::remove_file(&self.path);
     }
 }
 
@@ -596,7 +530,7 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// Select every rank of `values` by the radix passes, as `Spool::statistics` does.
+    /// Select every rank of `values` by the radix passes, as [`statistics`] does.
     fn select_all(values: &[f64]) -> Vec<f64> {
         let mut selects: Vec<Select> = (0..values.len() as u64).map(Select::new).collect();
         for _ in 0..8 {

@@ -11,12 +11,13 @@
 pub mod raw;
 pub mod tune;
 
+use crate::campaign::Campaign;
 use crate::control::{AftGains, AftInitialEstimates, ControllerKind, ControllerSpec, PdHinfGains};
 use crate::dynamics::{DisturbanceModel, Inertia};
-use crate::gates::{Bound, OVER_EXISTING_VALUES, STAT_NAMES, Threshold};
+use crate::gates::{Bound, Threshold};
 use crate::sampling::{AttitudeSpec, InertiaDispersion, InertiaSpec, Scalar, Vec3Spec};
-use crate::scenario::{Bands, BodySpec, DivergenceBounds, HarmonicSpec, Scenario, ScenarioSpec, SimOptions};
-use crate::sim::{METRIC_NAMES, is_settle_metric};
+use crate::scenario::{Bands, BodySpec, DivergenceBounds, HarmonicSpec, ScenarioSpec, SimOptions};
+use crate::summary::stat_rules;
 use nalgebra::{Matrix3, Quaternion, Vector3, Vector4};
 use raw::*;
 use std::fmt;
@@ -32,43 +33,16 @@ pub const DEFAULT_STEP_S: f64 = 5e-4;
 /// Largest campaign file read [bytes]; anything bigger is not a campaign.
 const MAX_FILE_BYTES: u64 = 4 << 20;
 
-// ---------------------------------------------------------------------------------------
-// Validated campaign.
-
-/// A validated campaign, ready to fly.
+/// A campaign file, validated: the engine's [`Campaign`], and the file as parsed with every
+/// default filled in (manifest.json records it, `prox-mc check` prints it, and its
+/// [`CampaignFile::hash`] identifies the campaign to resume and merge).
 #[derive(Debug, Clone)]
-pub struct Campaign {
-    /// name of the campaign; also the default output directory `results/<name>/`
-    pub name: String,
-    pub description: Option<String>,
-    /// number of runs (scenarios), each flown by every controller
-    pub runs: u64,
-    /// campaign seed of the keyed streams
-    pub seed: u64,
-    /// the distributions every run's scenario is drawn from
-    pub spec: ScenarioSpec,
-    /// the controllers to fly, AFT first
-    pub controllers: Vec<ControllerSpec>,
-    pub sim: SimOptions,
-    /// [s] spacing of trace rows (a multiple of the step)
-    pub trace_step_s: f64,
-    /// CI gates
-    pub thresholds: Vec<Threshold>,
-    /// the file as parsed, with every default filled in (manifest.json, `prox-mc check`)
+pub struct CampaignFile {
+    pub campaign: Campaign,
     pub resolved: RawCampaign,
 }
 
-impl Campaign {
-    /// Trace decimation in steps.
-    pub fn trace_every(&self) -> usize {
-        (self.trace_step_s / self.sim.step_s).round() as usize
-    }
-
-    /// The nominal scenario, or an error naming the parameters without a nominal value.
-    pub fn nominal(&self) -> Result<Scenario, ConfigError> {
-        self.spec.nominal().map_err(|paths| ConfigError::NoNominal { paths })
-    }
-
+impl CampaignFile {
     /// Override the number of runs and the seed (the command line's `--runs`, `--seed`).
     pub fn override_with(&mut self, runs: Option<u64>, seed: Option<u64>) -> Result<(), ConfigError> {
         if let Some(runs) = runs {
@@ -79,14 +53,29 @@ impl Campaign {
                     rule: format!("must be between 1 and {MAX_RUNS}"),
                 });
             }
-            self.runs = runs;
+            self.campaign.runs = runs;
             self.resolved.runs = runs;
         }
         if let Some(seed) = seed {
-            self.seed = seed;
+            self.campaign.seed = seed;
             self.resolved.seed = seed;
         }
         Ok(())
+    }
+
+    /// The hash of the resolved campaign (with its `runs` and `seed`) and the prox-mc
+    /// version: 128 bits of FNV-1a over its JSON, as 32 hex digits. Resume and merge refuse
+    /// results whose hash differs. (A change detector, not a cryptographic digest.)
+    pub fn hash(&self) -> String {
+        let json = serde_json::to_string(&self.resolved).expect("JSON values serialise");
+        let text = format!("prox-mc {}\n{json}", env!("CARGO_PKG_VERSION"));
+        let (a, b) = crate::sampling::fnv1a128(text.as_bytes());
+        format!("{a:016x}{b:016x}")
+    }
+
+    /// The resolved campaign as YAML, every default filled in (`prox-mc check`).
+    pub fn resolved_yaml(&self) -> Result<String, String> {
+        serde_saphyr::to_string(&self.resolved).map_err(|e| e.to_string())
     }
 }
 
@@ -122,11 +111,6 @@ pub enum ConfigError {
     Invalid { path: PathBuf, errors: Vec<FieldError> },
     #[error("{flag} {value}: {rule}")]
     Override { flag: &'static str, value: String, rule: String },
-    #[error(
-        "the campaign has no nominal scenario: {} {} no nominal value (uniform_so3 attitude or uniform_sphere direction); fly it with `prox-mc run` instead",
-        .paths.join(", "), if .paths.len() == 1 { "has" } else { "have" }
-    )]
-    NoNominal { paths: Vec<String> },
 }
 
 fn list(errors: &[FieldError]) -> String {
@@ -149,11 +133,13 @@ fn read_text(path: &Path) -> Result<String, ConfigError> {
 
 /// Read, parse and validate a campaign file.
 pub fn load(path: &Path) -> Result<Campaign, ConfigError> {
+    load_file(path).map(|f| f.campaign)
+}
+
+/// Read, parse and validate a campaign file, keeping the resolved file.
+pub fn load_file(path: &Path) -> Result<CampaignFile, ConfigError> {
     let text = read_text(path)?;
-    parse(&text).map_err(|e| match e {
-        ParseError::Yaml(message) => ConfigError::Parse { path: path.to_path_buf(), message },
-        ParseError::Invalid(errors) => ConfigError::Invalid { path: path.to_path_buf(), errors },
-    })
+    parse_file(&text).map_err(|e| e.at(path))
 }
 
 /// Why a campaign text was rejected.
@@ -163,8 +149,23 @@ pub enum ParseError {
     Invalid(Vec<FieldError>),
 }
 
+impl ParseError {
+    /// The error of the file at `path`.
+    pub fn at(self, path: &Path) -> ConfigError {
+        match self {
+            Self::Yaml(message) => ConfigError::Parse { path: path.to_path_buf(), message },
+            Self::Invalid(errors) => ConfigError::Invalid { path: path.to_path_buf(), errors },
+        }
+    }
+}
+
 /// Parse and validate campaign text.
 pub fn parse(text: &str) -> Result<Campaign, ParseError> {
+    parse_file(text).map(|f| f.campaign)
+}
+
+/// Parse and validate campaign text, keeping the resolved file.
+pub fn parse_file(text: &str) -> Result<CampaignFile, ParseError> {
     if text.trim().is_empty() {
         return Err(ParseError::Yaml("the file is empty; a campaign needs at least name, chaser, target, disturbance, controllers, sim and bands".into()));
     }
@@ -176,9 +177,8 @@ pub fn parse(text: &str) -> Result<Campaign, ParseError> {
 }
 
 /// Validate a resolved campaign as a manifest.json records it (`prox-mc merge`).
-pub fn from_resolved(json: &serde_json::Value) -> Result<Campaign, ParseError> {
-    let raw: RawCampaign = serde_json::from_value(json.clone()).map_err(|e| ParseError::Yaml(e.to_string()))?;
-    validate(&raw).map_err(ParseError::Invalid)
+pub fn from_resolved(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
+    validate(raw)
 }
 
 /// Collects every rejection while building the validated values.
@@ -403,23 +403,12 @@ impl Checker {
                 "names a controller the campaign does not fly (see controllers)",
             );
         }
-        if !METRIC_NAMES.contains(&t.metric) {
-            self.fail(&field("metric"), &t.metric, format!("must be one of {}", METRIC_NAMES.join(", ")));
-        }
-        if !STAT_NAMES.contains(&t.stat.as_str()) {
-            self.fail(&field("stat"), &t.stat, format!("must be one of {}", STAT_NAMES.join(", ")));
-        } else if t.stat.starts_with("settled_") && !is_settle_metric(&t.metric) {
-            self.fail(
-                &field("stat"),
-                &t.stat,
-                "settled_fraction, settled_lo95 and settled_hi95 apply only to *_settle_s metrics",
-            );
-        } else if OVER_EXISTING_VALUES.contains(&t.stat.as_str()) && is_settle_metric(&t.metric) {
-            self.fail(
-                &field("stat"),
-                &t.stat,
-                "mean, std and min of a settling time ignore the runs that never settled; gate a quantile (p50, p95, ...) or max, which count them as +inf, or settled_fraction",
-            );
+        for rule in stat_rules(&t.metric, &t.stat) {
+            if rule.on_statistic() {
+                self.fail(&field("stat"), &t.stat, rule.text());
+            } else {
+                self.fail(&field("metric"), &t.metric, rule.text());
+            }
         }
         let bound = match (t.max, t.min) {
             (Some(max), None) => Bound::Max(self.finite(&field("max"), max)),
@@ -438,7 +427,7 @@ impl Checker {
     }
 }
 
-fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
+fn validate(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
     let mut c = Checker::default();
 
     let name_ok = !raw.name.is_empty()
@@ -596,16 +585,18 @@ fn validate(raw: &RawCampaign) -> Result<Campaign, Vec<FieldError>> {
         raw.thresholds.iter().enumerate().filter_map(|(i, t)| c.threshold(i, t, &controllers)).collect();
 
     match (chaser, target) {
-        (Some(chaser), Some(target)) if c.errors.is_empty() => Ok(Campaign {
-            name: raw.name.clone(),
-            description: raw.description.clone(),
-            runs: raw.runs,
-            seed: raw.seed,
-            spec: ScenarioSpec { chaser, target, docking_offset_m, disturbance_model, force, torque },
-            controllers,
-            sim: SimOptions { horizon_s: horizon, step_s: step, final_window_s: window, bands, divergence },
-            trace_step_s: trace_step,
-            thresholds,
+        (Some(chaser), Some(target)) if c.errors.is_empty() => Ok(CampaignFile {
+            campaign: Campaign {
+                name: raw.name.clone(),
+                description: raw.description.clone(),
+                runs: raw.runs,
+                seed: raw.seed,
+                spec: ScenarioSpec { chaser, target, docking_offset_m, disturbance_model, force, torque },
+                controllers,
+                sim: SimOptions { horizon_s: horizon, step_s: step, final_window_s: window, bands, divergence },
+                trace_step_s: trace_step,
+                thresholds,
+            },
             resolved: {
                 let mut resolved = raw.clone();
                 resolved.sim.step_s = Some(step);

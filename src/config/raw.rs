@@ -236,11 +236,15 @@ pub struct RawAftInitial {
     pub theta_hat_kgm2: [f64; 6],
     /// [kg] mass estimate
     pub m_hat_kg: f64,
+    /// [kg m^2] estimate of `|J| |J_t^-1| |J_t|` (it multiplies a rate squared to give a
+    /// torque, eq. 23)
     pub vartheta_hat: f64,
+    /// [kg] estimate of `m |J_t^-1| |J_t| = m cond(J_t)` (it multiplies `|p_t|` and a rate
+    /// squared to give a force; the corrected eq. 22)
     pub eta_hat: f64,
-    /// torque disturbance bound estimate
+    /// [N m] torque disturbance bound estimate
     pub c1_hat: f64,
-    /// force disturbance bound estimate
+    /// [N] force disturbance bound estimate
     pub c2_hat: f64,
 }
 
@@ -593,7 +597,13 @@ pub enum RawAttitude {
     /// uniform over all rotations (Haar measure)
     UniformSo3 { uniform_so3: bool },
     /// `about (x) exp(phi/2)`, rotation vector `phi ~ N(0, sigma^2 I)`
-    Gaussian { about: [f64; 4], angle_std_deg: f64 },
+    Gaussian {
+        /// [q1, q2, q3, s] the mean attitude
+        about: [f64; 4],
+        /// [deg] sigma: the per-axis standard deviation of the rotation vector, so the
+        /// rotation angle is Maxwell-distributed with RMS sqrt(3) sigma
+        angle_std_deg: f64,
+    },
     /// Haar measure restricted to rotations within `max_angle_deg` of `about`
     Within { about: [f64; 4], max_angle_deg: f64 },
 }

@@ -2,11 +2,12 @@
 //! is an error with its line and column), then validation into a [`TuneSpec`] that names
 //! every problem at once, as campaign files do.
 
-use super::raw::RawControllerName;
-use super::{Campaign, ConfigError, FieldError, MAX_RUNS};
-use crate::control::{ControllerKind, ControllerSpec};
-use crate::gates::{Bound, OVER_EXISTING_VALUES, STAT_NAMES, Threshold};
-use crate::sim::{METRIC_NAMES, is_settle_metric};
+use super::raw::{RawCampaign, RawControllerName};
+use super::{CampaignFile, ConfigError, FieldError, MAX_RUNS};
+use crate::control::ControllerKind;
+use crate::gates::{Bound, Threshold};
+use crate::summary::{StatRule, stat_rules};
+use crate::tune::{GainSpace, Search, StatRef, TuneSpec, linspace, logspace};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -119,126 +120,20 @@ pub struct RawHalving {
     pub eta: u64,
 }
 
-/// One summary statistic of the tuned controller, `metric.stat`.
-#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
-pub struct StatRef {
-    pub metric: String,
-    pub stat: String,
-}
-
-impl fmt::Display for StatRef {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}.{}", self.metric, self.stat)
-    }
-}
-
-/// The values one gain may take, validated.
-#[derive(Debug, Clone, PartialEq)]
-pub enum GainSpace {
-    Values(Vec<f64>),
-    Uniform { min: f64, max: f64 },
-    LogUniform { min: f64, max: f64 },
-}
-
-impl GainSpace {
-    /// The value at `u` in [0, 1): a list by index `floor(u n)`, a range by its
-    /// (log-)uniform quantile.
-    pub fn at(&self, u: f64) -> f64 {
-        match self {
-            Self::Values(v) => v[((u * v.len() as f64) as usize).min(v.len() - 1)],
-            Self::Uniform { min, max } => min + u * (max - min),
-            Self::LogUniform { min, max } => (min.ln() + u * (max.ln() - min.ln())).exp(),
-        }
-    }
-}
-
-/// `n` evenly spaced values from `min` to `max` (both included; `[min]` for n = 1).
-pub fn linspace(min: f64, max: f64, n: u64) -> Vec<f64> {
-    if n == 1 {
-        return vec![min];
-    }
-    (0..n).map(|i| if i == n - 1 { max } else { min + (max - min) * i as f64 / (n - 1) as f64 }).collect()
-}
-
-/// `n` geometrically spaced values from `min` to `max` (both included; `[min]` for n = 1).
-pub fn logspace(min: f64, max: f64, n: u64) -> Vec<f64> {
-    linspace(min.ln(), max.ln(), n)
-        .into_iter()
-        .enumerate()
-        .map(|(i, x)| {
-            if i == 0 {
-                min
-            } else if i as u64 == n - 1 {
-                max
-            } else {
-                x.exp()
-            }
-        })
-        .collect()
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Search {
-    Grid,
-    Random(u64),
-    LatinHypercube(u64),
-}
-
-/// A validated tune file.
+/// A tune file, validated: the engine's [`TuneSpec`], the file as parsed with every
+/// default filled in, and its base campaign's resolved file (manifest.json records both).
 #[derive(Debug, Clone)]
-pub struct TuneSpec {
-    pub name: String,
-    pub description: Option<String>,
-    /// the base campaign file, resolved against the tune file's directory
-    pub base_path: PathBuf,
-    /// the base campaign, with `runs` set to the scenarios per candidate
-    pub base: Campaign,
-    pub controller: ControllerKind,
-    pub search: Search,
-    /// seed of the candidate draws
-    pub search_seed: u64,
-    /// the searched gains, in the controller's declaration order
-    pub space: Vec<(String, GainSpace)>,
-    pub allow_unproven: bool,
-    pub include_base: bool,
-    pub objective: Vec<(StatRef, f64)>,
-    /// constraints, as gates on the tuned controller
-    pub constraints: Vec<Threshold>,
-    pub pareto: Option<[StatRef; 2]>,
-    /// (initial_runs, eta)
-    pub halving: Option<(u64, u64)>,
-    /// the file as parsed, with defaults filled in
+pub struct TuneFile {
+    pub tune: TuneSpec,
     pub resolved: RawTune,
+    /// the base campaign as flown (its `runs` and `seed` as the tune file sets them)
+    pub base_resolved: RawCampaign,
 }
 
-impl TuneSpec {
-    /// The base campaign's spec of the tuned controller.
-    pub fn base_controller(&self) -> ControllerSpec {
-        *self.base.controllers.iter().find(|c| c.kind() == self.controller).expect("validated: the base flies it")
-    }
-
-    /// Every statistic the objective, the constraints and the Pareto front use, once each,
-    /// in that order.
-    pub fn stats_used(&self) -> Vec<StatRef> {
-        let mut out: Vec<StatRef> = Vec::new();
-        let constraints = self.constraints.iter().map(|t| StatRef { metric: t.metric.clone(), stat: t.stat.clone() });
-        let all = self
-            .objective
-            .iter()
-            .map(|(s, _)| s.clone())
-            .chain(constraints)
-            .chain(self.pareto.iter().flatten().cloned());
-        for s in all {
-            if !out.contains(&s) {
-                out.push(s);
-            }
-        }
-        out
-    }
-
+impl TuneFile {
     /// Override the scenarios per candidate and the seed (`--runs`, `--seed`).
     pub fn override_with(&mut self, runs: Option<u64>, seed: Option<u64>) -> Result<(), ConfigError> {
-        if let (Some(runs), Some((initial, _))) = (runs, self.halving)
+        if let (Some(runs), Some((initial, _))) = (runs, self.tune.halving)
             && runs < initial
         {
             return Err(ConfigError::Override {
@@ -247,7 +142,9 @@ impl TuneSpec {
                 rule: format!("must be at least halving.initial_runs = {initial}"),
             });
         }
-        self.base.override_with(runs, seed)?;
+        let mut base = CampaignFile { campaign: self.tune.base.clone(), resolved: self.base_resolved.clone() };
+        base.override_with(runs, seed)?;
+        (self.tune.base, self.base_resolved) = (base.campaign, base.resolved);
         if let Some(runs) = runs {
             self.resolved.runs = Some(runs);
         }
@@ -259,7 +156,7 @@ impl TuneSpec {
 }
 
 /// Read, parse and validate a tune file and its base campaign.
-pub fn load(path: &Path) -> Result<TuneSpec, ConfigError> {
+pub fn load(path: &Path) -> Result<TuneFile, ConfigError> {
     let text = super::read_text(path)?;
     if text.trim().is_empty() {
         return Err(ConfigError::Parse {
@@ -275,7 +172,7 @@ pub fn load(path: &Path) -> Result<TuneSpec, ConfigError> {
         }
     })?;
     let base_path = path.parent().unwrap_or(Path::new(".")).join(&raw.base);
-    let base = super::load(&base_path)?;
+    let base = super::load_file(&base_path)?;
     validate(raw, base_path, base).map_err(|errors| ConfigError::Invalid { path: path.to_path_buf(), errors })
 }
 
@@ -298,23 +195,20 @@ impl Errors {
     }
 
     fn metric_stat(&mut self, field: &str, shown: &str, metric: &str, stat: &str) {
-        if !METRIC_NAMES.iter().any(|m| m == metric) {
-            self.fail(field, shown, format!("unknown metric {metric}; must be one of {}", METRIC_NAMES.join(", ")));
-        } else if !STAT_NAMES.contains(&stat) {
-            self.fail(field, shown, format!("unknown statistic {stat}; must be one of {}", STAT_NAMES.join(", ")));
-        } else if stat.starts_with("settled_") && !is_settle_metric(metric) {
-            self.fail(field, shown, "settled_fraction, settled_lo95 and settled_hi95 apply only to *_settle_s metrics");
-        } else if OVER_EXISTING_VALUES.contains(&stat) && is_settle_metric(metric) {
-            self.fail(
-                field,
-                shown,
-                "mean, std and min of a settling time ignore the runs that never settled; use a quantile or max (which count them as +inf) or settled_fraction",
-            );
+        // The value shown is `metric.stat`, so an unknown name is named in the rule.
+        for rule in stat_rules(metric, stat) {
+            let text = match rule {
+                StatRule::UnknownMetric => format!("unknown metric {metric}; {}", rule.text()),
+                StatRule::UnknownStatistic => format!("unknown statistic {stat}; {}", rule.text()),
+                _ => rule.text(),
+            };
+            self.fail(field, shown, text);
         }
     }
 }
 
-fn validate(raw: RawTune, base_path: PathBuf, mut base: Campaign) -> Result<TuneSpec, Vec<FieldError>> {
+fn validate(raw: RawTune, base_path: PathBuf, base: CampaignFile) -> Result<TuneFile, Vec<FieldError>> {
+    let CampaignFile { campaign: mut base, resolved: mut base_resolved } = base;
     let mut e = Errors(Vec::new());
     if raw.name.trim().is_empty() || raw.name.contains(['/', '\\']) || raw.name.starts_with('.') {
         e.fail("name", &raw.name, "must be a non-empty directory name (no slashes, not starting with '.')");
@@ -330,14 +224,14 @@ fn validate(raw: RawTune, base_path: PathBuf, mut base: Campaign) -> Result<Tune
     let search_seed = raw.search_seed.unwrap_or(base.seed);
     if let Some(seed) = raw.seed {
         base.seed = seed;
-        base.resolved.seed = seed;
+        base_resolved.seed = seed;
     }
     if let Some(runs) = raw.runs {
         if !(1..=MAX_RUNS).contains(&runs) {
             e.fail("runs", runs, format!("must be between 1 and {MAX_RUNS}"));
         } else {
             base.runs = runs;
-            base.resolved.runs = runs;
+            base_resolved.runs = runs;
         }
     }
 
@@ -484,7 +378,7 @@ fn validate(raw: RawTune, base_path: PathBuf, mut base: Campaign) -> Result<Tune
     if !e.0.is_empty() {
         return Err(e.0);
     }
-    Ok(TuneSpec {
+    let tune = TuneSpec {
         name: raw.name.clone(),
         description: raw.description.clone(),
         base_path,
@@ -499,34 +393,6 @@ fn validate(raw: RawTune, base_path: PathBuf, mut base: Campaign) -> Result<Tune
         constraints,
         pareto,
         halving,
-        resolved: raw,
-    })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn linspace_and_logspace_hit_their_ends_and_spacing() {
-        assert_eq!(linspace(150.0, 600.0, 4), [150.0, 300.0, 450.0, 600.0]);
-        assert_eq!(linspace(2.0, 9.0, 1), [2.0]);
-        let g = logspace(100.0, 10_000.0, 3);
-        assert_eq!((g[0], g[2]), (100.0, 10_000.0));
-        assert!((g[1] - 1000.0).abs() < 1e-9, "{g:?}");
-        // constant ratio
-        let g = logspace(0.1, 0.8, 4);
-        for w in g.windows(3) {
-            assert!((w[1] / w[0] - w[2] / w[1]).abs() < 1e-12, "{g:?}");
-        }
-    }
-
-    #[test]
-    fn gain_space_maps_the_unit_interval() {
-        let v = GainSpace::Values(vec![1.0, 2.0, 3.0]);
-        assert_eq!([v.at(0.0), v.at(0.34), v.at(0.999_999)], [1.0, 2.0, 3.0]);
-        assert_eq!(GainSpace::Uniform { min: 2.0, max: 4.0 }.at(0.5), 3.0);
-        let l = GainSpace::LogUniform { min: 1.0, max: 100.0 }.at(0.5);
-        assert!((l - 10.0).abs() < 1e-12);
-    }
+    };
+    Ok(TuneFile { tune, resolved: raw, base_resolved })
 }

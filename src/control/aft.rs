@@ -1,6 +1,6 @@
 //! The adaptive finite-time (AFT) 6-DOF controller, eqs. (23)-(30).
 
-use super::{Controller, GainViolation, Measurement, N_ESTIMATES, Wrench};
+use super::law::{Controller, GainViolation, Measurement, N_ESTIMATES, Wrench};
 use crate::dynamics::quat::{l_matrix, sig, skew, tanh_vec};
 use crate::integrate::RK4_REAL_AXIS_LIMIT;
 use crate::lanes::{Real, c};
@@ -191,9 +191,9 @@ pub struct AftInitialEstimates {
     pub theta_hat: [f64; 6],
     /// [kg] `m_hat(0)`
     pub m_hat: f64,
-    /// [-] `vartheta_hat(0)`
+    /// [kg m^2] `vartheta_hat(0)`, the estimate of `|J| |J_t^-1| |J_t|`
     pub vartheta_hat: f64,
-    /// [kg m^2] `eta_hat(0)`
+    /// [kg] `eta_hat(0)`, the estimate of `m |J_t^-1| |J_t|` (the corrected eq. 22)
     pub eta_hat: f64,
     /// [N m] `c1_hat(0)`
     pub c1_hat: f64,

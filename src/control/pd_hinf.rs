@@ -1,6 +1,6 @@
 //! The PD-type H-infinity baseline of section 4 (Kasiri and Fani Saberi, 2023).
 
-use super::{Controller, GainViolation, Measurement, Wrench};
+use super::law::{Controller, GainViolation, Measurement, Wrench};
 use crate::dynamics::quat::skew;
 use crate::lanes::{Real, c};
 use nalgebra::{Matrix3, SVector};

@@ -7,14 +7,13 @@
 //! runs per panel: above that, every k-th run (runs are independent draws, so this is a
 //! uniform subsample), and the panel title says so. Curves and histograms use every run.
 
-use super::{DrawResult, Drawn, Figure, PD_COLOUR, colour, legend, write_figure};
+use super::draw::{DrawResult, Drawn, Figure, PD_COLOUR, colour, legend, write_figure};
 use crate::control::ControllerKind;
+use crate::output::{OutputDir, OutputError, ParquetColumns};
 use crate::sensitivity::{CampaignData, KEY_METRIC_SHORT, KEY_METRICS, Sensitivity};
 use crate::sim::ERROR_NAMES;
-use crate::sink::{OutputDir, OutputError};
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::Path;
 
 /// Scatter panels draw at most this many runs (every k-th run above it).
 pub const MAX_POINTS: usize = 5000;
@@ -34,12 +33,12 @@ pub struct CampaignFigures<'a> {
     pub data: &'a CampaignData,
     pub sensitivity: &'a Sensitivity,
     /// runs.parquet, for the top parameters' values
-    pub runs_parquet: &'a Path,
+    pub runs: &'a ParquetColumns,
     pub bands: [f64; 4],
     pub horizon_s: f64,
 }
 
-const UNITS: [&str; 4] = crate::report::ERROR_UNITS;
+const UNITS: [&str; 4] = crate::sim::ERROR_UNITS;
 
 fn key(name: &str) -> usize {
     KEY_METRICS.iter().position(|m| *m == name).expect("a key metric")
@@ -339,7 +338,7 @@ impl Figure for PairedFigure<'_> {
     }
 }
 
-const AFT_BETTER: RGBColor = super::AFT_COLOUR;
+const AFT_BETTER: RGBColor = super::draw::AFT_COLOUR;
 const PD_BETTER: RGBColor = PD_COLOUR;
 const TIE: RGBColor = RGBColor(140, 140, 140);
 
@@ -604,7 +603,7 @@ fn top_panels(f: &CampaignFigures) -> Result<Vec<TopPanel>, OutputError> {
         let metric = s.columns[j].1;
         let rho =
             s.columns.iter().zip(&row.rho).filter(|((_, k), _)| *k == metric).map(|((c, _), r)| (*c, *r)).collect();
-        let values = f.data.parameter(f.runs_parquet, &row.name)?;
+        let values = f.data.parameter(f.runs, &row.name).map_err(|e| f.runs.error(e))?;
         panels.push(TopPanel { parameter: row.name.clone(), unit: row.unit, metric, values, rho });
     }
     Ok(panels)

@@ -2,11 +2,11 @@
 //! the AFT and PD-H-infinity panels side by side and a log steady-state panel, the
 //! control force and torque, the AFT adaptive estimates against the true m and J).
 
-use super::{AFT_COLOUR, DrawResult, Drawn, Figure, Line, colour, line_panel, shade, write_figure};
+use super::draw::{AFT_COLOUR, DrawResult, Drawn, Figure, Line, colour, line_panel, shade, write_figure};
 use crate::control::ControllerKind;
+use crate::output::{OutputDir, OutputError};
 use crate::scenario::Scenario;
 use crate::sim::{ERROR_NAMES, TraceRow};
-use crate::sink::{OutputDir, OutputError};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -30,7 +30,7 @@ impl Figure for ErrorFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<(), DB> {
         let ErrorFigure { label, unit, band, horizon_s, ref series } = *self;
         root.fill(&WHITE)?;
-        let (top, bottom) = root.split_vertically(super::FIGURE_PX.1 * 58 / 100);
+        let (top, bottom) = root.split_vertically(super::draw::FIGURE_PX.1 * 58 / 100);
         let panels = top.split_evenly((1, series.len().max(1)));
         let flat = |v: f64| vec![(0.0, v), (horizon_s, v)];
         let band_line = |label: String, v: f64| Line { label, colour: BLACK, points: flat(v), dashed: true };
@@ -157,7 +157,7 @@ pub fn sim_figures(
     bands: [f64; 4],
     scenario: &Scenario,
 ) -> Result<Vec<Drawn>, OutputError> {
-    let units = crate::report::ERROR_UNITS;
+    let units = crate::sim::ERROR_UNITS;
     let mut drawn = Vec::new();
     for (i, e) in ERROR_NAMES.iter().enumerate() {
         let series: Vec<Series> = kinds(trace)

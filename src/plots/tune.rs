@@ -5,11 +5,11 @@
 //! Both are drawn from the first rung, where every flown candidate has flown the same
 //! scenarios (with successive halving, later rungs hold only the survivors).
 
-use super::{DrawResult, Drawn, Figure, colour, legend, write_figure};
-use crate::config::tune::{GainSpace, Search, StatRef};
+use super::draw::{DrawResult, Drawn, Figure, colour, legend, write_figure};
 use crate::control::{AftGains, ControllerKind, PdHinfGains};
-use crate::sink::{OutputDir, OutputError};
+use crate::output::{OutputDir, OutputError};
 use crate::tune::{Entry, TuneOutcome};
+use crate::tune::{GainSpace, Search, StatRef};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -436,9 +436,7 @@ fn stat_unit(s: &StatRef) -> &'static str {
         "torque_peak_nm" => "N m",
         "delta_v_m_s" => "m/s",
         m if m.ends_with("_settle_s") => "s",
-        m => {
-            crate::sim::ERROR_NAMES.iter().position(|e| m.starts_with(e)).map_or("", |i| crate::report::ERROR_UNITS[i])
-        }
+        m => crate::sim::ERROR_NAMES.iter().position(|e| m.starts_with(e)).map_or("", |i| crate::sim::ERROR_UNITS[i]),
     }
 }
 

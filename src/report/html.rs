@@ -5,8 +5,8 @@
 //! offline, from an e-mail attachment or a CI artefact store, with JavaScript off.
 //! Collapsible detail uses `<details>`, which needs no script.
 
+use crate::output::{OutputDir, OutputError};
 use crate::plots::Drawn;
-use crate::sink::{OutputDir, OutputError};
 use polars::prelude::*;
 use std::fmt::Write as _;
 use std::io::Write;

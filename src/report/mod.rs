@@ -5,12 +5,15 @@
 pub mod html;
 pub mod pages;
 
-use crate::config::Campaign;
+use crate::campaign::{Campaign, RunOutcome};
 use crate::control::ControllerKind;
 use crate::dynamics::DisturbanceModel;
+use crate::gates::Verdict;
 use crate::metrics::ErrorObserver;
 use crate::scenario::Scenario;
-use crate::sim::{ERROR_NAMES, RunRecord, RunStatus, TraceRow};
+use crate::sim::{ERROR_NAMES, ERROR_UNITS, RunRecord, RunStatus, TraceRow};
+use crate::tune::{Candidate, Entry, TuneOutcome, TuneSpec};
+use std::fmt::Write as _;
 
 /// One published entry: convergence time [s] and precision, in the error's unit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,9 +41,6 @@ pub fn published(model: DisturbanceModel, kind: ControllerKind) -> [Published; 4
         }
     }
 }
-
-/// Units of the errors, in the order of [`ERROR_NAMES`].
-pub const ERROR_UNITS: [&str; 4] = ["-", "rad/s", "m", "m/s"];
 
 fn sci(x: f64) -> String {
     if x == 0.0 {
@@ -146,8 +146,13 @@ fn spectral(m: &nalgebra::Matrix3<f64>) -> f64 {
 }
 
 /// How far the AFT estimates got: the largest magnitude of each over the trace, beside the
-/// true value where the paper defines one (`theta`, `m`, `vartheta = |J| |J_t^-1| |J_t|`,
-/// `eta = m |J_t|`, spectral norms); `c1` and `c2` are bounds with no single true value.
+/// constant it bounds (spectral norms): `theta` [kg m^2] the chaser inertia entries, `m`
+/// [kg] the mass, `vartheta` [kg m^2] `|J| |J_t^-1| |J_t|`, and `eta` [kg] `m cond(J_t)`.
+/// Under the corrected eq. (22) (NOTES.md, typo 3) the coupling `eta` bounds is
+/// `m N p_t^x J_t^-1 w_t^x J_t w_t`, whose norm is at most
+/// `m |J_t^-1| |J_t| |p_t| |w_t|^2`, so `m cond(J_t)` is the constant beside `|p_t| |w_t|^2`
+/// (the printed paper's `m |J_t|` drops the `J_t^-1`). `c1` and `c2` are bounds with no
+/// single true value.
 fn estimates_line(sc: &Scenario, trace: &[TraceRow]) -> Option<String> {
     let rows: Vec<&[f64; crate::control::N_ESTIMATES]> =
         trace.iter().filter(|r| r.controller == ControllerKind::Aft).filter_map(|r| r.estimates.as_ref()).collect();
@@ -160,9 +165,9 @@ fn estimates_line(sc: &Scenario, trace: &[TraceRow]) -> Option<String> {
     let (j, jt) = (sc.chaser.inertia.matrix(), sc.target.inertia.matrix());
     let theta_true = sc.chaser.inertia.theta().amax();
     let vartheta_true = spectral(j) * spectral(sc.target.inertia.inverse()) * spectral(jt);
-    let eta_true = sc.chaser.mass_kg * spectral(jt);
+    let eta_true = sc.chaser.mass_kg * spectral(jt) * spectral(sc.target.inertia.inverse());
     Some(format!(
-        "AFT estimates, largest |value| over the run (true value): theta_hat {} kg m^2 ({}), m_hat {} kg ({}), vartheta_hat {} ({}), eta_hat {} ({}), c1_hat {} N m, c2_hat {} N\n",
+        "AFT estimates, largest |value| over the run (the constant each bounds): theta_hat {} kg m^2 ({}), m_hat {} kg ({}), vartheta_hat {} kg m^2 ({}), eta_hat {} kg (m cond(J_t) = {}), c1_hat {} N m, c2_hat {} N\n",
         sci(peak(0..6)),
         sci(theta_true),
         sci(peak(6..7)),
@@ -232,7 +237,7 @@ pub fn run_table(campaign: &Campaign, summary: &crate::summary::SummaryTable) ->
 }
 
 /// Everything `prox-mc run` prints: header, summary table, gates, where the files are.
-pub fn run_outcome(o: &crate::campaign::RunOutcome) -> String {
+pub fn run_outcome(o: &RunOutcome) -> String {
     let c = &o.campaign;
     let mut out = format!(
         "{}: {} runs x {} controller(s), seed {}, {:.1} s wall ({:.1} runs/s)\n\n",
@@ -254,7 +259,7 @@ pub fn run_outcome(o: &crate::campaign::RunOutcome) -> String {
     }
     if !o.verdicts.is_empty() {
         out += "\n";
-        out += &crate::gates::table(&o.verdicts);
+        out += &gates_table(&o.verdicts);
         let failed = o.verdicts.iter().filter(|v| !v.passed).count();
         out += &if failed == 0 {
             format!("all {} gates passed\n", o.verdicts.len())
@@ -268,7 +273,7 @@ pub fn run_outcome(o: &crate::campaign::RunOutcome) -> String {
 
 /// Everything `prox-mc tune` prints: header, skipped candidates, the final rung's top 10,
 /// its Pareto front, the best gains and where the files are.
-pub fn tune_outcome(o: &crate::tune::TuneOutcome) -> String {
+pub fn tune_outcome(o: &TuneOutcome) -> String {
     let t = &o.tune;
     let flown = o.candidates.iter().filter(|c| c.skipped.is_none()).count();
     let mut out = format!(
@@ -285,7 +290,7 @@ pub fn tune_outcome(o: &crate::tune::TuneOutcome) -> String {
         let r: Vec<String> = o.rungs.iter().map(|(n, c)| format!("{c} x {n}")).collect();
         out += &format!("successive halving, candidates x scenarios per rung: {}\n", r.join(", "));
     }
-    let skipped: Vec<&crate::tune::Candidate> = o.candidates.iter().filter(|c| c.skipped.is_some()).collect();
+    let skipped: Vec<&Candidate> = o.candidates.iter().filter(|c| c.skipped.is_some()).collect();
     if !skipped.is_empty() {
         out += &format!("\nskipped {} candidate(s):\n", skipped.len());
         for c in skipped {
@@ -306,7 +311,7 @@ pub fn tune_outcome(o: &crate::tune::TuneOutcome) -> String {
         rule += "---|";
     }
     out += &format!("{head}\n{rule}\n");
-    let line = |e: &crate::tune::Entry| {
+    let line = |e: &Entry| {
         let c = &o.candidates[e.candidate as usize];
         let mut l = format!(
             "| {} | {}{} | {} | {} | {} |",
@@ -336,7 +341,7 @@ pub fn tune_outcome(o: &crate::tune::TuneOutcome) -> String {
         }
     }
     if let Some([a, b]) = &t.pareto {
-        let front: Vec<&&crate::tune::Entry> = ranking.iter().filter(|e| e.pareto_optimal).collect();
+        let front: Vec<&&Entry> = ranking.iter().filter(|e| e.pareto_optimal).collect();
         out += &format!("\nPareto front of the final rung ({a} vs {b}, both minimised): {} point(s)\n", front.len());
         let (ia, ib) = (used.iter().position(|u| u == a), used.iter().position(|u| u == b));
         for e in front {
@@ -369,6 +374,18 @@ pub fn tune_outcome(o: &crate::tune::TuneOutcome) -> String {
     out
 }
 
-fn gains_text(t: &crate::config::tune::TuneSpec, values: &[f64]) -> String {
+fn gains_text(t: &TuneSpec, values: &[f64]) -> String {
     t.space.iter().zip(values).map(|((n, _), v)| format!("{n}={}", sci(*v))).collect::<Vec<_>>().join(" ")
+}
+
+/// The printed pass/fail table.
+pub fn gates_table(verdicts: &[Verdict]) -> String {
+    let mut out = String::new();
+    let width = verdicts.iter().map(|v| v.threshold.label().len()).max().unwrap_or(4).max(4);
+    let _ = writeln!(out, "{:<6} {:<width$} value", "gate", "rule");
+    for v in verdicts {
+        let mark = if v.passed { "PASS" } else { "FAIL" };
+        let _ = writeln!(out, "{mark:<6} {:<width$} {}", v.threshold.label(), crate::gates::show(v));
+    }
+    out
 }

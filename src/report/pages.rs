@@ -3,9 +3,9 @@
 
 use super::html::{Page, escape, frame_table, number};
 use crate::gates::Verdict;
+use crate::output::{OutputDir, OutputError};
 use crate::plots::Drawn;
 use crate::sensitivity::{KEY_METRICS, Sensitivity};
-use crate::sink::{OutputDir, OutputError};
 use polars::prelude::DataFrame;
 use std::fmt::Write as _;
 

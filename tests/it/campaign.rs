@@ -5,9 +5,9 @@
 use super::common::*;
 use super::common::{mean, quantile, sorted};
 use polars::prelude::*;
-use prox_mc::gates::STAT_NAMES;
 use prox_mc::scenario::PARAM_NAMES;
 use prox_mc::sim::{METRIC_NAMES, is_settle_metric};
+use prox_mc::summary::STAT_NAMES;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -54,7 +54,7 @@ fn run_gated(file: &Path, out: &Path, extra: &[&str]) -> Output {
 }
 
 /// ci_smoke, validated (it has no nominal scenario, so not `common::campaign`).
-fn smoke() -> prox_mc::config::Campaign {
+fn smoke() -> prox_mc::campaign::Campaign {
     prox_mc::config::load(&smoke_file()).unwrap()
 }
 
@@ -291,7 +291,7 @@ fn dispersing_another_parameter_leaves_the_other_draws_unchanged() {
     ];
     let original = prox_mc::config::parse(&base).unwrap();
     assert_eq!(original.runs, 8);
-    let rows = |c: &prox_mc::config::Campaign| -> Vec<prox_mc::sink::RunRow> {
+    let rows = |c: &prox_mc::campaign::Campaign| -> Vec<prox_mc::campaign::RunRow> {
         (0..c.runs).flat_map(|run| prox_mc::campaign::fly_run(c, run)).collect()
     };
     let before = rows(&original);
@@ -602,21 +602,25 @@ fn rows_are_sorted_by_run_and_controller_and_share_the_scenario() {
 fn check_prints_a_resolved_campaign_that_reparses_and_writes_nothing() {
     let cwd = tempfile::tempdir().unwrap();
     let file = smoke_file();
-    let original = smoke();
-    for (extra, runs, seed) in [(vec![], original.runs, original.seed), (vec!["--runs", "5", "--seed", "3"], 5, 3)] {
+    let original = prox_mc::config::load_file(&smoke_file()).unwrap();
+    let (runs0, seed0) = (original.campaign.runs, original.campaign.seed);
+    for (extra, runs, seed) in [(vec![], runs0, seed0), (vec!["--runs", "5", "--seed", "3"], 5, 3)] {
         let mut args = vec!["check", file.to_str().unwrap()];
         args.extend(extra);
         let o = Command::new(env!("CARGO_BIN_EXE_prox-mc")).args(&args).current_dir(cwd.path()).output().unwrap();
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         let text = stdout(&o);
         assert!(text.trim_end().lines().last().unwrap().starts_with('#'), "{text}");
-        let parsed = prox_mc::config::parse(&text).unwrap_or_else(|e| panic!("{e:?}\n{text}"));
-        assert_eq!((parsed.runs, parsed.seed), (runs, seed));
+        let parsed = prox_mc::config::parse_file(&text).unwrap_or_else(|e| panic!("{e:?}\n{text}"));
+        assert_eq!((parsed.campaign.runs, parsed.campaign.seed), (runs, seed));
         let mut want = original.resolved.clone();
         want.runs = runs;
         want.seed = seed;
         assert_eq!(serde_json::to_value(&parsed.resolved).unwrap(), serde_json::to_value(&want).unwrap());
-        assert_eq!(parsed.spec, original.spec, "the re-parsed campaign draws from the same distributions");
+        assert_eq!(
+            parsed.campaign.spec, original.campaign.spec,
+            "the re-parsed campaign draws from the same distributions"
+        );
     }
     assert_eq!(std::fs::read_dir(cwd.path()).unwrap().count(), 0, "check wrote into its working directory");
 }
@@ -775,7 +779,21 @@ fn replay_reproduces_a_run_of_the_campaign_bit_for_bit() {
     let o = prox_mc(&["replay", file.to_str().unwrap(), "--run", "3", "--controller", "lqr"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
-        stderr(&o).contains("--controller lqr: must be a controller the campaign flies: aft, pd_hinf"),
+        stderr(&o).contains("invalid value 'lqr' for '--controller <CONTROLLER>'")
+            && stderr(&o).contains("[possible values: aft, pd_hinf]"),
+        "{}",
+        stderr(&o)
+    );
+    // a controller the campaign does not fly
+    let aft_only = tmp.path().join("aft_only.yaml");
+    let text = read(&file);
+    let pd = text.find("\n  pd_hinf:").expect("the smoke campaign flies pd_hinf");
+    let end = pd + 1 + text[pd + 1..].find("\nsim:").expect("sim follows the controllers");
+    std::fs::write(&aft_only, format!("{}{}", &text[..pd], &text[end..])).unwrap();
+    let o = prox_mc(&["replay", aft_only.to_str().unwrap(), "--run", "3", "--controller", "pd_hinf"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--controller pd_hinf: must be a controller the campaign flies: aft"),
         "{}",
         stderr(&o)
     );

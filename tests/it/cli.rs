@@ -45,7 +45,7 @@ fn sim_writes_the_contract_columns_and_refuses_to_overwrite() {
 
     // The file holds exactly what the library computes.
     let c = campaign("paper_case1.yaml");
-    let (records, trace) = prox_mc::nominal::fly_nominal(&c, &c.scenario);
+    let (records, trace) = prox_mc::cmd::sim::fly_nominal(&c, &c.scenario);
     let peaks: Vec<f64> = runs.column("r_e_steady_peak").unwrap().f64().unwrap().into_no_null_iter().collect();
     assert_eq!(peaks, records.iter().map(|r| r.metrics.unwrap().errors[2].steady_peak).collect::<Vec<_>>());
 

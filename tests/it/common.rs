@@ -1,5 +1,6 @@
 use polars::prelude::*;
-use prox_mc::config::{self, Campaign};
+use prox_mc::campaign::Campaign;
+use prox_mc::config;
 use prox_mc::scenario::Scenario;
 use std::ops::Deref;
 use std::path::{Path, PathBuf};

@@ -2,7 +2,8 @@
 //! its support, and bad input is reported with its place and rule.
 
 use super::common::{read, repo};
-use prox_mc::config::{self, Campaign, ParseError};
+use prox_mc::campaign::Campaign;
+use prox_mc::config::{self, CampaignFile, ParseError};
 use prox_mc::sampling::{Scalar, stream};
 use prox_mc::scenario::PARAM_NAMES;
 use rand::RngExt;
@@ -12,7 +13,12 @@ fn smoke_text() -> String {
 }
 
 fn parse(text: &str) -> Campaign {
-    match config::parse(text) {
+    parse_file(text).campaign
+}
+
+/// The validated campaign with its resolved file.
+fn parse_file(text: &str) -> CampaignFile {
+    match config::parse_file(text) {
         Ok(c) => c,
         Err(ParseError::Yaml(m)) => panic!("{m}"),
         Err(ParseError::Invalid(e)) => panic!("{e:?}"),
@@ -230,15 +236,16 @@ fn magnitudes_angles_and_settle_means_are_checked() {
 /// does not divide 0.01 s is accepted, and the resolved file states the default.
 #[test]
 fn the_trace_step_default_follows_the_step() {
-    let c = parse(
+    let f = parse_file(
         &smoke_text()
             .replace("step_s: 0.001 ", "step_s: 0.0015 ")
             .replace("horizon_s: 40.0", "horizon_s: 39.0")
             .replace("final_window_s: 10.0", "final_window_s: 9.0"),
     );
+    let c = &f.campaign;
     assert_eq!(c.sim.step_s, 0.0015);
     assert!((c.trace_step_s - 0.0105).abs() < 1e-15, "{}", c.trace_step_s);
-    assert_eq!(c.resolved.sim.trace_step_s, Some(c.trace_step_s));
+    assert_eq!(f.resolved.sim.trace_step_s, Some(c.trace_step_s));
     assert_eq!(parse(&smoke_text()).trace_step_s, 0.01);
 }
 
@@ -250,11 +257,12 @@ fn an_omitted_step_is_the_accuracy_matched_default() {
     let line = text.lines().find(|l| l.trim_start().starts_with("step_s:")).expect("the smoke file sets step_s");
     let without = text.replace(&format!("{line}\n"), "");
     assert!(!without.contains("\n  step_s:"), "{without}");
-    let c = parse(&without);
+    let f = parse_file(&without);
+    let c = &f.campaign;
     assert_eq!(c.sim.step_s, config::DEFAULT_STEP_S);
-    assert_eq!(c.resolved.sim.step_s, Some(config::DEFAULT_STEP_S));
+    assert_eq!(f.resolved.sim.step_s, Some(config::DEFAULT_STEP_S));
     assert_eq!(c.sim.steps(), 80_000, "40 s at 0.5 ms");
-    let printed = serde_saphyr::to_string(&c.resolved).unwrap();
+    let printed = serde_saphyr::to_string(&f.resolved).unwrap();
     assert_eq!(parse(&printed).sim.step_s, config::DEFAULT_STEP_S, "{printed}");
     let errors = invalid(&without.replace("horizon_s: 40.0", "horizon_s: 40.0002"));
     assert!(
@@ -294,4 +302,22 @@ fn a_tiny_attitude_cone_is_not_collapsed() {
     // The Haar angle law within a cone of m: P(angle <= m/2) ~ 1/8 for small m.
     let below = angles.iter().filter(|a| **a <= 0.5e-6).count() as f64 / angles.len() as f64;
     assert!((0.02..0.30).contains(&below), "{below}");
+}
+
+/// Oracle: the resolved campaign that manifest.json records reads back to the same
+/// campaign, to the bit: its hash (which `merge` checks) is unchanged. The numbers include
+/// ones whose shortest decimal form a fast float parser rounds to the neighbouring double.
+#[test]
+fn the_resolved_campaign_round_trips_through_manifest_json_to_the_bit() {
+    let values =
+        ["19.576321841024058", "0.30000000000000004", "-1.81996730402717e-179", "1.0715660391465826e-75", "1e23"];
+    for x in values {
+        let text = smoke_text().replace("    phase_rad: 0.0\n", &format!("    phase_rad: {x}\n"));
+        assert_ne!(text, smoke_text(), "the edit applied");
+        let file = parse_file(&text);
+        let json = serde_json::to_string_pretty(&file.resolved).unwrap();
+        let raw: prox_mc::config::raw::RawCampaign = serde_json::from_str(&json).unwrap();
+        let back = config::from_resolved(&raw).unwrap_or_else(|e| panic!("{e:?}"));
+        assert_eq!(back.hash(), file.hash(), "{x}: the campaign read back from its JSON is another campaign");
+    }
 }

@@ -342,3 +342,46 @@ fn hive_partitioned_runs_hold_each_controllers_rows() {
     gated(&run(&file, &out, &["--runs", "600", "--force"]));
     assert!(!out.join("runs").exists(), "the stale Hive copy is removed");
 }
+
+/// The manifest versioning rule: a directory whose manifest.json has another
+/// `manifest_version` (or none, as an older prox-mc wrote it) is refused by `--resume` and
+/// by `merge` with exit 2, a message naming the version, and nothing written; it is never
+/// misread. An unknown field is refused too.
+#[test]
+fn a_manifest_of_another_version_is_refused_not_misread() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = campaign(tmp.path());
+    let done = tmp.path().join("done");
+    gated(&run(&file, &done, &["--runs", "300"]));
+    let manifest = read(&done.join("manifest.json"));
+    let m: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+    assert_eq!(m["manifest_version"], 1);
+    type Edit<'a> = &'a dyn Fn(&mut serde_json::Map<String, serde_json::Value>);
+    let rewrite = |edit: Edit| {
+        let mut m: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+        edit(m.as_object_mut().unwrap());
+        std::fs::write(done.join("manifest.json"), serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    };
+    let cases: [(&str, Edit); 3] = [
+        ("has no manifest_version", &|m| {
+            m.remove("manifest_version");
+        }),
+        ("has manifest version 2", &|m| {
+            m.insert("manifest_version".into(), 2.into());
+        }),
+        ("unknown field `extra`", &|m| {
+            m.insert("extra".into(), true.into());
+        }),
+    ];
+    for (needle, edit) in cases {
+        rewrite(edit);
+        let o = run(&file, &done, &["--runs", "300", "--resume"]);
+        assert_eq!(o.status.code(), Some(2), "{needle}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{needle:?} not in {}", stderr(&o));
+        let merged = tmp.path().join("merged");
+        let o = bin().args(["merge", done.to_str().unwrap(), "--out", merged.to_str().unwrap()]).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{needle}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{needle:?} not in {}", stderr(&o));
+        assert!(!merged.exists(), "merge wrote into {}", merged.display());
+    }
+}

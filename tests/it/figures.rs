@@ -5,6 +5,7 @@
 
 use super::common::*;
 use base64::Engine as _;
+use prox_mc::output::ParquetColumns;
 use prox_mc::plots::{CAMPAIGN_FIGURES, FIGURE_PX, TUNE_FIGURES};
 use prox_mc::scenario::PARAM_NAMES;
 use std::path::{Path, PathBuf};
@@ -337,10 +338,10 @@ fn a_run_cap_uses_the_first_runs_and_says_so() {
     use prox_mc::sensitivity::{CampaignData, KEY_METRICS, Sensitivity, spearman};
     let f = flown();
     let path = f.out.join("runs.parquet");
-    let data = CampaignData::read_first(&path, &[Aft, PdHinf], 50).unwrap();
+    let data = CampaignData::read_first(&ParquetColumns::new(&path), &[Aft, PdHinf], 50).unwrap();
     assert_eq!((data.n, data.total), (50, 60));
     assert_eq!(data.scope(), " (the first 50 of 60 runs)");
-    let s = Sensitivity::compute(&path, &data).unwrap();
+    let s = Sensitivity::compute(&ParquetColumns::new(&path), &data).unwrap();
     assert_eq!(s.n, 50);
     let runs = read_parquet(&path);
     let ctrl = texts(&runs, "controller");
@@ -357,7 +358,7 @@ fn a_run_cap_uses_the_first_runs_and_says_so() {
         }
     }
     // the full read has every run and no scope note
-    let all = CampaignData::read(&path, &[Aft, PdHinf]).unwrap();
+    let all = CampaignData::read(&ParquetColumns::new(&path), &[Aft, PdHinf]).unwrap();
     assert_eq!((all.n, all.scope()), (60, String::new()));
 }
 

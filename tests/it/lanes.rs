@@ -2,7 +2,8 @@
 //! scalar loop: bit for bit on drawn scenarios, and a diverging lane masked.
 
 use super::common::{campaign, repo};
-use prox_mc::config::{self, Campaign};
+use prox_mc::campaign::Campaign;
+use prox_mc::config;
 use prox_mc::scenario::Scenario;
 use prox_mc::sim::{LANE_GROUP, RunRecord, RunStatus, fly, fly_lanes};
 
@@ -111,7 +112,7 @@ fn groups_with_failed_draws_give_the_rows_of_one_by_one_flights_in_run_order() {
     for start in runs.clone().step_by(4) {
         grouped.extend(fly_group(&c, start..start + 4));
     }
-    let key = |r: &prox_mc::sink::RunRow| {
+    let key = |r: &prox_mc::campaign::RunRow| {
         let m = r.record.metrics.map(|m| m.values().map(|v| v.map(f64::to_bits)));
         (r.record.run, r.record.controller, r.record.status.clone(), m, r.params.map(|p| p.map(f64::to_bits)))
     };

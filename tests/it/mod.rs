@@ -7,5 +7,6 @@ mod durable;
 mod figures;
 mod hardened;
 mod lanes;
+mod layers;
 mod physics;
 mod tune;

@@ -2,6 +2,9 @@
 //! Theorem 1 skipping, best.yaml, and invalid tune files.
 
 use super::common::*;
+use prox_mc::gates::{Threshold, Verdict};
+use prox_mc::summary::{OVER_EXISTING_VALUES, SummaryTable};
+use prox_mc::tune::{Score, TuneSpec, judge, objective, rungs};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -293,4 +296,82 @@ fn random_and_latin_hypercube_searches_draw_inside_their_ranges() {
         assert_eq!(o.status.code(), Some(0));
         assert_eq!(f64s(&read_parquet(&out2.join("tune.parquet")), "k2"), k2, "{search}: keyed draws are reproducible");
     }
+}
+
+// The scoring of a search, on constructed scores (moved from src/tune, whose unit tests
+// may not load the config layer's files).
+
+fn shipped(name: &str) -> TuneSpec {
+    prox_mc::config::tune::load(&repo().join("campaigns").join(name)).unwrap().tune
+}
+
+fn scored(objective: f64, feasible: bool, n_stats: usize) -> Score {
+    let t = Threshold {
+        controller: prox_mc::control::ControllerKind::Aft,
+        metric: "force_peak_n".into(),
+        stat: "max".into(),
+        bound: prox_mc::gates::Bound::Max(1.0),
+    };
+    let verdicts = vec![Verdict { threshold: t, value: Some(0.0), passed: feasible, note: None }];
+    Score { runs: 1, stats: vec![Some(objective); n_stats], objective, finite_terms: (1, objective), verdicts }
+}
+
+/// A constructed case with a known ranking: survivors of each rung are the best
+/// 1/eta by objective, feasible before infeasible, and the winner is the true best.
+#[test]
+fn halving_keeps_the_right_survivors() {
+    let t = shipped("tune_aft_halving.yaml");
+    let n_stats = t.stats_used().len();
+    // true objective of candidate c; c = 3 is best but infeasible, so 5 wins
+    let truth = [9.0, 4.0, 7.0, 0.5, 6.0, 1.0, 8.0, 3.0, 2.0];
+    let feasible = |c: u32| c != 3;
+    let rungs = rungs(27, Some((3, 3)), truth.len());
+    let mut alive: Vec<u32> = (0..truth.len() as u32).collect();
+    let mut kept = Vec::new();
+    for (k, &(n, _)) in rungs.iter().enumerate() {
+        // a noisy estimate that shrinks with the scenarios but keeps the order
+        let scores =
+            alive.iter().map(|&c| (c, scored(truth[c as usize] + 0.1 / n as f64, feasible(c), n_stats))).collect();
+        let next = rungs.get(k + 1).map(|r| r.1).unwrap_or(0);
+        let (entries, survivors) = judge(&t, k as u32, scores, next);
+        assert_eq!(entries.len(), alive.len());
+        assert!(entries.iter().all(|e| e.promoted == survivors.contains(&e.candidate)));
+        kept.push(survivors.clone());
+        if survivors.is_empty() {
+            let best = entries.iter().find(|e| e.rank == 1).unwrap();
+            assert_eq!(best.candidate, 5);
+        }
+        alive = survivors;
+    }
+    assert_eq!(kept[0], [5, 8, 7], "the three best feasible of nine, in rank order");
+    assert_eq!(kept[1], [5]);
+}
+
+#[test]
+fn objective_is_infinite_when_a_term_is_missing_or_failures_are_hidden() {
+    let t = shipped("tune_aft.yaml");
+    let name = t.controller.name();
+    let mut table = SummaryTable::default();
+    let stats = |count: f64, ok: f64, v: f64| {
+        let mut s = [Some(v); prox_mc::summary::STAT_NAMES.len()];
+        s[0] = Some(count);
+        s[1] = Some(ok);
+        s
+    };
+    for m in prox_mc::sim::METRIC_NAMES.iter() {
+        table.rows.push((name.into(), m.clone(), stats(10.0, 10.0, 2.0)));
+    }
+    let expected: f64 = t.objective.iter().map(|(_, w)| w * 2.0).sum();
+    assert_eq!(objective(&t, &table), expected);
+    let mut failed = table.clone();
+    for r in &mut failed.rows {
+        r.2 = stats(10.0, 9.0, 2.0);
+    }
+    let uses_mean = t.objective.iter().any(|(s, _)| OVER_EXISTING_VALUES.contains(&s.stat.as_str()));
+    assert_eq!(objective(&t, &failed).is_infinite(), uses_mean);
+    let mut missing = table.clone();
+    for r in &mut missing.rows {
+        r.2 = [None; prox_mc::summary::STAT_NAMES.len()];
+    }
+    assert_eq!(objective(&t, &missing), f64::INFINITY);
 }

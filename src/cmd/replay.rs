@@ -6,11 +6,13 @@
 //! for bit. That makes any suspicious run of an overnight campaign reproducible on a
 //! laptop.
 
-use crate::Error;
-use crate::config::{self, Campaign, ConfigError};
-use crate::control::ControllerSpec;
+use super::Outputs;
+use super::error::Error;
+use crate::campaign::{Campaign, RunRow, isolated, sample_failed};
+use crate::config;
+use crate::control::{ControllerKind, ControllerSpec};
+use crate::output::{runs_frame, trace_frame};
 use crate::sim::{Trace, fly_observed};
-use crate::sink::{self, OutputDir, RunRow};
 use std::path::{Path, PathBuf};
 
 /// What `prox-mc replay` produced.
@@ -25,60 +27,55 @@ pub struct ReplayOutcome {
 /// Validate, draw run `run`, fly it with `controller` (default: every listed controller)
 /// and write its runs.parquet and trace.parquet to `out` (default
 /// `results/<name>/replay-<run>/`).
-pub fn run(
+pub fn replay(
     file: &Path,
     run: u64,
-    controller: Option<&str>,
+    controller: Option<ControllerKind>,
     seed: Option<u64>,
     out: Option<&Path>,
     force: bool,
 ) -> Result<ReplayOutcome, Error> {
-    let mut campaign = config::load(file)?;
-    campaign.override_with(None, seed)?;
+    let mut loaded = config::load_file(file)?;
+    loaded.override_with(None, seed)?;
+    let campaign = loaded.campaign;
     // A run's draws do not depend on the campaign's `runs`: any run of a campaign flown
     // with `--runs` can be replayed.
     let specs: Vec<ControllerSpec> = match controller {
         None => campaign.controllers.clone(),
-        Some(name) => {
+        Some(kind) => {
             let found: Vec<ControllerSpec> =
-                campaign.controllers.iter().filter(|c| c.kind().name() == name).copied().collect();
+                campaign.controllers.iter().filter(|c| c.kind() == kind).copied().collect();
             if found.is_empty() {
-                let flown: Vec<&str> = campaign.controllers.iter().map(|c| c.kind().name()).collect();
-                return Err(ConfigError::Override {
-                    flag: "--controller",
-                    value: name.into(),
-                    rule: format!("must be a controller the campaign flies: {}", flown.join(", ")),
-                }
-                .into());
+                let flown = campaign.controller_names();
+                return Err(Error::refused(
+                    "--controller",
+                    kind.name(),
+                    format!("must be a controller the campaign flies: {}", flown.join(", ")),
+                ));
             }
             found
         }
     };
-    let out_dir = out
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| Path::new("results").join(&campaign.name).join(format!("replay-{run}")));
-    let dir = OutputDir::prepare(&out_dir, force)?;
+    let out_dir =
+        out.map(Path::to_path_buf).unwrap_or_else(|| super::default_out(&campaign.name).join(format!("replay-{run}")));
+    let mut outputs = Outputs::prepare(&out_dir, force)?;
     let mut trace = Trace::new(campaign.trace_every());
     let rows: Vec<RunRow> = match campaign.spec.draw(campaign.seed, run) {
         Ok(scenario) => specs
             .iter()
             .map(|spec| {
-                let record = crate::campaign::isolated(run, spec, || {
-                    fly_observed(run, &scenario, spec, &campaign.sim, &mut trace)
-                });
+                let record = isolated(run, spec, || fly_observed(run, &scenario, spec, &campaign.sim, &mut trace));
                 RunRow { record, params: Some(scenario.params()) }
             })
             .collect(),
-        Err(e) => specs.iter().map(|spec| crate::campaign::sample_failed(run, spec, &e)).collect(),
+        Err(e) => specs.iter().map(|spec| sample_failed(run, spec, &e)).collect(),
     };
-    dir.remove_stale(&[])?;
-    dir.write_frame("runs.parquet", sink::runs_frame(&rows))?;
-    let mut files = vec!["runs.parquet"];
+    outputs.clear_stale()?;
+    outputs.frame("runs.parquet", runs_frame(&rows))?;
     if !trace.rows.is_empty() {
-        dir.write_frame("trace.parquet", sink::trace_frame(&trace.rows))?;
-        files.push("trace.parquet");
+        outputs.frame("trace.parquet", trace_frame(&trace.rows))?;
     }
-    dir.remove_stale(&files)?;
+    let dir = outputs.finish()?;
     Ok(ReplayOutcome { campaign, run, rows, out_dir: dir.path().to_path_buf() })
 }
 

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# The output contract: the Parquet files and best.yaml of the shipped campaigns must be
+# byte-identical between two builds unless an issue changes them. Runs both binaries on
+# ci_smoke, robustness --runs 200, tune_aft_halving and both paper cases (`sim`), then
+# compares runs.parquet, summary.parquet, paired.parquet, trace.parquet, tune.parquet,
+# tune_runs.parquet and best.yaml byte for byte.
+#
+#   bash benches/contract.sh OLD_BINARY NEW_BINARY [WORK_DIR]
+#
+# Prints one line per file (identical / DIFFERS) and exits 1 if any differs. Takes about
+# two minutes on two cores (the halving search dominates).
+set -euo pipefail
+old="$1"; new="$2"
+cd "$(dirname "$0")/.."
+work="${3:-$(mktemp -d)}"
+mkdir -p "$work"
+fly() { # bin tag
+  local bin="$1" tag="$2" d="$work/$2"
+  rm -rf "$d"; mkdir -p "$d"
+  "$bin" run campaigns/ci_smoke.yaml --out "$d/ci_smoke" --quiet --no-plots >/dev/null || [ $? -eq 1 ]
+  "$bin" run campaigns/robustness.yaml --runs 200 --out "$d/robustness" --quiet --no-plots >/dev/null || [ $? -eq 1 ]
+  "$bin" tune campaigns/tune_aft_halving.yaml --out "$d/tune_aft_halving" --quiet --no-plots >/dev/null
+  "$bin" sim campaigns/paper_case1.yaml --out "$d/paper_case1" --no-plots >/dev/null
+  "$bin" sim campaigns/paper_case2.yaml --out "$d/paper_case2" --no-plots >/dev/null
+}
+fly "$old" old
+fly "$new" new
+status=0
+for f in ci_smoke/{runs,summary,paired}.parquet robustness/{runs,summary,paired}.parquet \
+         tune_aft_halving/{tune,tune_runs}.parquet tune_aft_halving/best.yaml \
+         paper_case1/{runs,trace}.parquet paper_case2/{runs,trace}.parquet; do
+  if cmp -s "$work/old/$f" "$work/new/$f"; then
+    echo "identical  $f"
+  else
+    echo "DIFFERS    $f"; status=1
+  fi
+done
+exit $status

@@ -1,0 +1,112 @@
+//! `prox-mc tune`: validate the tune file and its base campaign, run the search, and write
+//! tune.parquet, tune_runs.parquet, best.yaml, the figures, report.html and manifest.json.
+
+use super::error::Error;
+use super::{Outputs, progress_bar};
+use crate::config;
+use crate::output::manifest::{MANIFEST_VERSION, Rung, TuneManifest};
+use crate::output::tune::{best_yaml, tune_frame, tune_runs_frame, tune_runs_schema};
+use crate::output::{OutputError, RunsWriter};
+use crate::tune::{TuneOutcome, candidates, planned_simulations, search};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The command-line choices of `prox-mc tune`.
+#[derive(Debug, Clone, Default)]
+pub struct TuneOptions {
+    /// scenarios per candidate [default: the tune file's or its base campaign's `runs`]
+    pub runs: Option<u64>,
+    pub seed: Option<u64>,
+    pub out: Option<PathBuf>,
+    pub quiet: bool,
+    pub force: bool,
+    /// draw no figures (report.html is still written)
+    pub no_plots: bool,
+}
+
+/// Validate, fly every candidate (with halving, rung by rung), score, rank, and write the
+/// outputs. Nothing is written when the files or the options are invalid.
+pub fn tune(file: &Path, opts: &TuneOptions) -> Result<TuneOutcome, Error> {
+    let mut loaded = config::tune::load(file)?;
+    loaded.override_with(opts.runs, opts.seed)?;
+    let tune = &loaded.tune;
+    let out_dir = opts.out.clone().unwrap_or_else(|| super::default_out(&tune.name));
+    let mut out = Outputs::prepare(&out_dir, opts.force)?;
+    let t0 = Instant::now();
+    let started = chrono::Utc::now();
+
+    let candidates = candidates(tune);
+    let progress = progress_bar(planned_simulations(tune, &candidates), "simulations", opts.quiet);
+    let runs_path = out.dir().path().join("tune_runs.parquet");
+    let parquet = |source| OutputError::Parquet { path: runs_path.clone(), source };
+    let schema = tune_runs_schema().map_err(parquet)?;
+    let mut writer = RunsWriter::create_with_schema(out.dir(), "tune_runs.parquet", schema)?.discard_on_drop();
+    let searched = search(tune, &candidates, &|n| progress.inc(n), |rows| {
+        writer.write_frame(tune_runs_frame(rows).map_err(parquet)?)
+    })?;
+    progress.finish_and_clear();
+    let wall_s = t0.elapsed().as_secs_f64();
+    out.clear_stale()?;
+    writer.finish()?;
+    out.written("tune_runs.parquet");
+
+    let outcome = TuneOutcome {
+        tune: tune.clone(),
+        candidates,
+        entries: searched.entries,
+        rungs: searched.rungs,
+        simulations: searched.simulations,
+        out_dir: out.dir().path().to_path_buf(),
+        wall_s,
+    };
+    out.frame("tune.parquet", tune_frame(&outcome))?;
+    if let Some(best) = outcome.best() {
+        out.text("best.yaml", &best_yaml(&outcome, best))?;
+    }
+    let drawn = if opts.no_plots { Vec::new() } else { crate::plots::tune_figures(out.dir(), &outcome)? };
+    out.figures(&drawn);
+    let t = &outcome.tune;
+    let ran = super::ran(
+        "prox-mc tune",
+        file.display().to_string(),
+        Some(t.base.seed),
+        t0,
+        vec![
+            ("description", t.description.clone().unwrap_or_default()),
+            ("base campaign", t.base_path.display().to_string()),
+            ("controller", t.controller.label().to_string()),
+            ("scenarios per candidate", t.base.runs.to_string()),
+            ("simulations", outcome.simulations.to_string()),
+            ("threads", rayon::current_num_threads().to_string()),
+            ("flight wall time", format!("{:.2} s", outcome.wall_s)),
+        ],
+        opts.no_plots,
+    );
+    crate::report::pages::tune(out.dir(), &ran, &t.name, &crate::report::tune_outcome(&outcome), &drawn)?;
+    out.written(crate::report::html::REPORT);
+    let flyable = outcome.candidates.iter().filter(|c| c.skipped.is_none()).count() as u64;
+    out.manifest(|files| TuneManifest {
+        manifest_version: MANIFEST_VERSION,
+        prox_mc_version: env!("CARGO_PKG_VERSION").into(),
+        tune_file: file.display().to_string(),
+        tune: loaded.resolved.clone(),
+        base_file: t.base_path.display().to_string(),
+        base_campaign: loaded.base_resolved.clone(),
+        seed: t.base.seed,
+        runs_per_candidate: t.base.runs,
+        controller: t.controller.name().into(),
+        candidates: outcome.candidates.len(),
+        skipped: outcome.candidates.iter().filter(|c| c.skipped.is_some()).count(),
+        rungs: outcome.rungs.iter().map(|&(runs, candidates)| Rung { runs, candidates }).collect(),
+        simulations: outcome.simulations,
+        simulations_without_halving: flyable * t.base.runs,
+        best_candidate: outcome.best().map(|b| b.candidate),
+        started_utc: started.to_rfc3339_opts(chrono::SecondsFormat::Millis, true),
+        wall_s: outcome.wall_s,
+        threads: rayon::current_num_threads(),
+        files,
+    })?;
+    out.finish()?;
+    writer.remove_parts()?;
+    Ok(outcome)
+}

@@ -1,0 +1,216 @@
+//! The output directory: what prox-mc writes there, the overwrite check, stale-file
+//! removal and atomic writes (temporary file, fsync, rename, directory fsync), so a reader
+//! never sees a partial file.
+
+use polars::prelude::*;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error(
+        "output directory {0} is not empty; pass --force to overwrite the files prox-mc writes there, or --out to choose another directory"
+    )]
+    NotEmpty(PathBuf),
+    #[error(
+        "output directory {0} holds an interrupted campaign: continue it with --resume (same file, --runs, --seed and --shard), or pass --force to start again"
+    )]
+    Interrupted(PathBuf),
+    #[error("another prox-mc is writing {0} (its lock is held); wait for it or choose another --out")]
+    Busy(PathBuf),
+    #[error("output path {0} exists and is not a directory")]
+    NotADirectory(PathBuf),
+    #[error("cannot write {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("cannot encode {path}: {source}")]
+    Parquet { path: PathBuf, source: PolarsError },
+    #[error("cannot encode {path}: {message}")]
+    Encode { path: PathBuf, message: String },
+}
+
+/// Every file name prox-mc writes into an output directory.
+pub const OUTPUT_FILES: [&str; 40] = [
+    "runs.parquet",
+    "report.html",
+    "sensitivity.parquet",
+    "fig_settle_ecdf.png",
+    "fig_settle_ecdf.svg",
+    "fig_steady_peak.png",
+    "fig_steady_peak.svg",
+    "fig_paired_settle.png",
+    "fig_paired_settle.svg",
+    "fig_paired_peak.png",
+    "fig_paired_peak.svg",
+    "fig_sensitivity.png",
+    "fig_sensitivity.svg",
+    "fig_sensitivity_top.png",
+    "fig_sensitivity_top.svg",
+    "fig_tune_objective.png",
+    "fig_tune_objective.svg",
+    "fig_tune_pareto.png",
+    "fig_tune_pareto.svg",
+    "fig_effort.png",
+    "fig_effort.svg",
+    "fig_estimates.png",
+    "fig_estimates.svg",
+    "fig_q_e.png",
+    "fig_q_e.svg",
+    "fig_w_e.png",
+    "fig_w_e.svg",
+    "fig_r_e.png",
+    "fig_r_e.svg",
+    "fig_v_e.png",
+    "fig_v_e.svg",
+    "tune.parquet",
+    "tune_runs.parquet",
+    "best.yaml",
+    "trace.parquet",
+    "summary.parquet",
+    "paired.parquet",
+    "manifest.json",
+    "thresholds.json",
+    "junit.xml",
+];
+
+/// The Hive-partitioned copy of runs.parquet: `runs/controller=<name>/part-NNNNNN.parquet`,
+/// one file per controller per part, without the `controller` column (its value is in the
+/// path, as Hive partitioning has it). DuckDB, Spark and polars scan `runs/` as one table.
+pub const HIVE_DIR: &str = "runs";
+
+/// An output directory that has passed the overwrite check and exists.
+#[derive(Debug, Clone)]
+pub struct OutputDir {
+    pub(super) path: PathBuf,
+}
+
+impl OutputDir {
+    /// Refuse a non-empty directory unless `force`; then create it.
+    pub fn prepare(path: &Path, force: bool) -> Result<Self, OutputError> {
+        let io = |source| OutputError::Io { path: path.to_path_buf(), source };
+        if path.exists() {
+            if !path.is_dir() {
+                return Err(OutputError::NotADirectory(path.to_path_buf()));
+            }
+            let non_empty = fs::read_dir(path).map_err(io)?.next().is_some();
+            if non_empty && !force {
+                if path.join(".runs.parquet.parts").join("state.json").exists() {
+                    return Err(OutputError::Interrupted(path.to_path_buf()));
+                }
+                return Err(OutputError::NotEmpty(path.to_path_buf()));
+            }
+        }
+        fs::create_dir_all(path).map_err(io)?;
+        Ok(Self { path: path.to_path_buf() })
+    }
+
+    /// An existing directory, for `--resume` (no emptiness check).
+    pub fn existing(path: &Path) -> Result<Self, OutputError> {
+        if !path.is_dir() {
+            return Err(OutputError::NotADirectory(path.to_path_buf()));
+        }
+        Ok(Self { path: path.to_path_buf() })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// After a command has written `written`, remove the other files prox-mc writes
+    /// ([`OUTPUT_FILES`]) left by an earlier command under `--force`, so that the
+    /// directory never mixes results (a stale junit.xml, say). Files prox-mc does not
+    /// write are never touched; a `best.yaml` is removed only if it starts with the
+    /// header `prox-mc tune` writes.
+    pub fn remove_stale(&self, written: &[&str]) -> Result<(), OutputError> {
+        for name in OUTPUT_FILES.iter().filter(|n| !written.contains(n)) {
+            let path = self.path.join(name);
+            // best.yaml is a common name: only one that `prox-mc tune` wrote is removed
+            if *name == "best.yaml"
+                && !fs::read_to_string(&path).is_ok_and(|t| t.starts_with(super::tune::BEST_YAML_HEADER))
+            {
+                continue;
+            }
+            match fs::remove_file(&path) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(OutputError::Io { path, source: e });
+                }
+                _ => {}
+            }
+        }
+        // The Hive-partitioned copy, if it is one (only `controller=*` directories).
+        let hive = self.path.join(HIVE_DIR);
+        if !written.contains(&HIVE_DIR) && hive.is_dir() {
+            let io = |source| OutputError::Io { path: hive.clone(), source };
+            let ours = fs::read_dir(&hive).map_err(io)?.all(|e| {
+                e.is_ok_and(|e| e.path().is_dir() && e.file_name().to_string_lossy().starts_with("controller="))
+            });
+            if ours {
+                fs::remove_dir_all(&hive).map_err(io)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Write `name` atomically: into a hidden temporary file in the same directory, fsync,
+    /// then rename over the target.
+    pub fn write_atomic(
+        &self,
+        name: &str,
+        write: impl FnOnce(&mut fs::File) -> Result<(), OutputError>,
+    ) -> Result<PathBuf, OutputError> {
+        let target = self.path.join(name);
+        let tmp = self.path.join(format!(".{name}.tmp"));
+        let io = |source| OutputError::Io { path: target.clone(), source };
+        let result = (|| {
+            let mut file = fs::File::create(&tmp).map_err(io)?;
+            write(&mut file)?;
+            file.flush().map_err(io)?;
+            file.sync_all().map_err(io)?;
+            fs::rename(&tmp, &target).map_err(io)?;
+            sync_dir(&self.path).map_err(io)
+        })();
+        if result.is_err() {
+            let _ = fs::remove_file(&tmp);
+        }
+        result.map(|()| target)
+    }
+
+    /// Write a text file (JSON, XML) atomically.
+    pub fn write_text(&self, name: &str, text: &str) -> Result<PathBuf, OutputError> {
+        let target = self.path.join(name);
+        self.write_atomic(name, |file| {
+            file.write_all(text.as_bytes()).map_err(|source| OutputError::Io { path: target.clone(), source })
+        })
+    }
+
+    /// Write a freshly built DataFrame as zstd-compressed Parquet, atomically.
+    pub fn write_frame(&self, name: &str, df: PolarsResult<DataFrame>) -> Result<PathBuf, OutputError> {
+        let path = self.path.join(name);
+        let mut df = df.map_err(|source| OutputError::Parquet { path: path.clone(), source })?;
+        self.write_atomic(name, |file| {
+            ParquetWriter::new(file)
+                .with_compression(ParquetCompression::Zstd(None))
+                .finish(&mut df)
+                .map(|_| ())
+                .map_err(|source| OutputError::Parquet { path: path.clone(), source })
+        })
+    }
+}
+
+/// Write `bytes` to `path` durably and atomically: a temporary file beside it, fsync,
+/// rename, fsync of the directory.
+pub fn write_durably(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    let io = |source| OutputError::Io { path: path.to_path_buf(), source };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let tmp = dir.join(format!(".{}.tmp", path.file_name().map(|n| n.to_string_lossy()).unwrap_or_default()));
+    let mut file = fs::File::create(&tmp).map_err(io)?;
+    file.write_all(bytes).map_err(io)?;
+    file.sync_all().map_err(io)?;
+    fs::rename(&tmp, path).map_err(io)?;
+    sync_dir(dir).map_err(io)
+}
+
+/// fsync a directory, so that the renames in it survive a crash.
+pub fn sync_dir(dir: &Path) -> std::io::Result<()> {
+    fs::File::open(dir)?.sync_all()
+}

@@ -1,0 +1,85 @@
+//! The Parquet tables of flown runs: runs.parquet's columns and trace.parquet's.
+
+use crate::campaign::RunRow;
+use crate::control::N_ESTIMATES;
+use crate::scenario::PARAM_NAMES;
+use crate::sim::{METRIC_NAMES, N_METRICS, RunStatus, TraceRow};
+use polars::prelude::*;
+
+/// The runs.parquet columns, one row per record, in the given order: `run`, `controller`,
+/// `status`, `diverged_at_s` [s], `message`, the metrics of [`METRIC_NAMES`], then the
+/// applied scenario values of [`PARAM_NAMES`] (`p_*`).
+pub fn runs_frame(rows: &[RunRow]) -> PolarsResult<DataFrame> {
+    let mut cols: Vec<Column> = vec![
+        Column::new("run".into(), rows.iter().map(|r| r.record.run).collect::<Vec<u64>>()),
+        Column::new("controller".into(), rows.iter().map(|r| r.record.controller.name()).collect::<Vec<_>>()),
+        Column::new("status".into(), rows.iter().map(|r| r.record.status.name()).collect::<Vec<_>>()),
+        Column::new(
+            "diverged_at_s".into(),
+            rows.iter()
+                .map(|r| match r.record.status {
+                    RunStatus::Diverged { at_s, .. } => Some(at_s),
+                    _ => None,
+                })
+                .collect::<Vec<Option<f64>>>(),
+        ),
+        Column::new("message".into(), rows.iter().map(|r| r.record.status.message()).collect::<Vec<Option<&str>>>()),
+    ];
+    let metrics: Vec<Option<[Option<f64>; N_METRICS]>> =
+        rows.iter().map(|r| r.record.metrics.as_ref().map(|m| m.values())).collect();
+    for (k, name) in METRIC_NAMES.iter().enumerate() {
+        let v: Vec<Option<f64>> = metrics.iter().map(|m| m.and_then(|m| m[k])).collect();
+        cols.push(Column::new(name.as_str().into(), v));
+    }
+    for (k, name) in PARAM_NAMES.iter().enumerate() {
+        let v: Vec<Option<f64>> = rows.iter().map(|r| r.params.map(|p| p[k])).collect();
+        cols.push(Column::new(name.as_str().into(), v));
+    }
+    DataFrame::new(rows.len(), cols)
+}
+
+/// Names of the adaptive-estimate columns of trace.parquet.
+pub const ESTIMATE_NAMES: [&str; N_ESTIMATES] = [
+    "theta_hat_1",
+    "theta_hat_2",
+    "theta_hat_3",
+    "theta_hat_4",
+    "theta_hat_5",
+    "theta_hat_6",
+    "m_hat",
+    "vartheta_hat",
+    "eta_hat",
+    "c1_hat",
+    "c2_hat",
+];
+
+/// trace.parquet: `t_s`, `controller`, the 12 error components, `f_1..3` [N] and
+/// `tau_1..3` [N m] (chaser frame), `chi` and the AFT estimates (null for PD-H-infinity).
+pub fn trace_frame(rows: &[TraceRow]) -> PolarsResult<DataFrame> {
+    let mut cols = vec![
+        Column::new("t_s".into(), rows.iter().map(|r| r.t_s).collect::<Vec<_>>()),
+        Column::new("controller".into(), rows.iter().map(|r| r.controller.name()).collect::<Vec<_>>()),
+    ];
+    type Field = (&'static str, fn(&TraceRow) -> [f64; 3]);
+    let vectors: [Field; 6] = [
+        ("q_e", |r| r.q_e),
+        ("w_e", |r| r.w_e),
+        ("r_e", |r| r.r_e),
+        ("v_e", |r| r.v_e),
+        ("f", |r| r.f_b),
+        ("tau", |r| r.tau_b),
+    ];
+    for (name, get) in vectors {
+        for k in 0..3 {
+            cols.push(Column::new(
+                format!("{name}_{}", k + 1).into(),
+                rows.iter().map(|r| get(r)[k]).collect::<Vec<_>>(),
+            ));
+        }
+    }
+    cols.push(Column::new("chi".into(), rows.iter().map(|r| r.chi).collect::<Vec<_>>()));
+    for (k, name) in ESTIMATE_NAMES.iter().enumerate() {
+        cols.push(Column::new((*name).into(), rows.iter().map(|r| r.estimates.map(|e| e[k])).collect::<Vec<_>>()));
+    }
+    DataFrame::new(rows.len(), cols)
+}

@@ -1,0 +1,196 @@
+//! The records that resume and merge trust: manifest.json of a campaign directory (and of a
+//! tune directory), and state.json of an interrupted campaign's parts. Each is one serde
+//! type, written and read by the same code.
+//!
+//! Versioning: every manifest carries [`MANIFEST_VERSION`]. Any change to a manifest's
+//! fields or their meaning increments it, and a reader accepts only the version it was
+//! built with: a directory written by another version is refused with a message that
+//! says which version wrote it and what to do, never misread. (Unknown fields are refused
+//! too, so a hand-edited or foreign manifest is not half-read.)
+
+use crate::campaign::{Shard, StatusCounts};
+use crate::config::raw::RawCampaign;
+use crate::config::tune::RawTune;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The version of manifest.json this prox-mc writes and reads.
+pub const MANIFEST_VERSION: u32 = 1;
+
+/// Where a campaign directory stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum State {
+    /// chunks are still being flown, or the campaign was interrupted
+    InProgress,
+    /// every output is written
+    Complete,
+}
+
+/// manifest.json while a campaign is in flight (rewritten after every chunk).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InProgressManifest {
+    pub manifest_version: u32,
+    /// always [`State::InProgress`]
+    pub state: State,
+    pub prox_mc_version: String,
+    pub campaign_hash: String,
+    /// the campaign file as given on the command line
+    pub campaign_file: String,
+    pub shard: Option<Shard>,
+    /// the runs this directory holds when complete, `[start, end)`
+    pub run_range: [u64; 2],
+    /// the runs complete so far, `[start, end)` ranges
+    pub complete_runs: Vec<[u64; 2]>,
+    /// the command that continues the campaign
+    pub resume: String,
+}
+
+/// manifest.json of a complete campaign (`run` or `merge`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompleteManifest {
+    pub manifest_version: u32,
+    /// always [`State::Complete`]
+    pub state: State,
+    pub prox_mc_version: String,
+    pub campaign_hash: String,
+    /// the resolved campaign file, every default filled in
+    pub campaign: RawCampaign,
+    pub runs: u64,
+    pub seed: u64,
+    pub chunk_runs: u64,
+    pub run_range: [u64; 2],
+    pub complete_runs: Vec<[u64; 2]>,
+    pub controllers: Vec<String>,
+    /// the campaign file as given on the command line (`run`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub campaign_file: Option<String>,
+    /// the shard directories merged (`merge`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub merged_from: Option<Vec<String>>,
+    pub shard: Option<Shard>,
+    /// runs kept from an interrupted attempt (`run --resume`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resumed_runs: Option<u64>,
+    /// when the flight began (`run`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub started_utc: Option<String>,
+    pub finished_utc: String,
+    /// [s] wall time of the flight (`run`) or of the merge
+    pub wall_s: f64,
+    /// runs flown per second of flight wall time (`run`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub runs_per_s: Option<f64>,
+    /// summed flight time over all threads / flight wall time (`run`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_to_wall_speedup: Option<f64>,
+    /// [s] wall time of the whole command
+    pub total_wall_s: f64,
+    pub threads: usize,
+    /// [KiB] peak resident set at the end of the flight (Linux)
+    pub vm_hwm_after_flight_kib: Option<u64>,
+    /// [KiB] peak resident set before the manifest was written (Linux)
+    pub vm_hwm_before_manifest_kib: Option<u64>,
+    /// [s] sensitivity.parquet, the figures and report.html
+    pub figures_wall_s: f64,
+    /// per controller name
+    pub status_counts: BTreeMap<String, StatusCounts>,
+    pub gates_passed: bool,
+    /// every file written, manifest.json last
+    pub files: Vec<String>,
+}
+
+/// A campaign directory's manifest.json, either state.
+#[derive(Debug, Clone)]
+pub enum Manifest {
+    InProgress(InProgressManifest),
+    Complete(Box<CompleteManifest>),
+}
+
+/// The two fields every version of the manifest is read by first.
+#[derive(Deserialize)]
+struct Header {
+    manifest_version: Option<u32>,
+    state: Option<State>,
+    prox_mc_version: Option<String>,
+}
+
+/// The manifest.json of directory `dir`: `None` when there is none; the reason when it
+/// cannot be trusted (not JSON, another manifest version, missing or unknown fields).
+pub fn read(dir: &Path) -> Result<Option<Manifest>, String> {
+    let path = dir.join("manifest.json");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(format!("its manifest.json cannot be read ({e})")),
+    };
+    let header: Header =
+        serde_json::from_str(&text).map_err(|e| format!("its manifest.json is not a manifest: {e}"))?;
+    match header.manifest_version {
+        Some(MANIFEST_VERSION) => {}
+        other => {
+            let by = header.prox_mc_version.map(|v| format!(" (prox-mc {v})")).unwrap_or_default();
+            let version = other.map_or("no manifest_version".to_string(), |v| format!("manifest version {v}"));
+            return Err(format!(
+                "its manifest.json has {version}{by}; this prox-mc {} reads manifest version {MANIFEST_VERSION} only: use the prox-mc that wrote it, or start again with --force",
+                env!("CARGO_PKG_VERSION")
+            ));
+        }
+    }
+    let bad =
+        |e: serde_json::Error| format!("its manifest.json (manifest version {MANIFEST_VERSION}) is malformed: {e}");
+    Ok(Some(match header.state {
+        Some(State::InProgress) => Manifest::InProgress(serde_json::from_str(&text).map_err(bad)?),
+        Some(State::Complete) => Manifest::Complete(Box::new(serde_json::from_str(&text).map_err(bad)?)),
+        None => return Err("its manifest.json has no state".into()),
+    }))
+}
+
+/// manifest.json of `prox-mc tune`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TuneManifest {
+    pub manifest_version: u32,
+    pub prox_mc_version: String,
+    pub tune_file: String,
+    /// the resolved tune file
+    pub tune: RawTune,
+    pub base_file: String,
+    /// the resolved base campaign, as the candidates fly it
+    pub base_campaign: RawCampaign,
+    pub seed: u64,
+    pub runs_per_candidate: u64,
+    pub controller: String,
+    pub candidates: usize,
+    pub skipped: usize,
+    /// scenarios and candidates of each rung
+    pub rungs: Vec<Rung>,
+    pub simulations: u64,
+    pub simulations_without_halving: u64,
+    pub best_candidate: Option<u32>,
+    pub started_utc: String,
+    /// [s] wall time of the search
+    pub wall_s: f64,
+    pub threads: usize,
+    pub files: Vec<String>,
+}
+
+/// One rung of a tune manifest.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rung {
+    pub runs: u64,
+    pub candidates: usize,
+}
+
+/// What an interrupted or sharded campaign keeps next to its parts
+/// (`.runs.parquet.parts/state.json`), so that `--resume` continues the same campaign.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResumeState {
+    pub campaign_hash: String,
+    pub shard: Option<Shard>,
+    pub chunk_runs: u64,
+}

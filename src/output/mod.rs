@@ -1,0 +1,19 @@
+//! Output files: the output directory and its atomic writes, the Parquet tables
+//! (runs.parquet as durable parts, trace.parquet, tune.parquet), the metric spool, the
+//! gate files and the manifests that resume and merge trust. Everything here reads the
+//! engine's results; the engine never calls it.
+
+mod columns;
+mod dir;
+mod frames;
+pub mod gates;
+pub mod manifest;
+mod parts;
+mod spool;
+pub mod tune;
+
+pub use columns::ParquetColumns;
+pub use dir::{HIVE_DIR, OUTPUT_FILES, OutputDir, OutputError, sync_dir, write_durably};
+pub use frames::{ESTIMATE_NAMES, runs_frame, trace_frame};
+pub use parts::{PARTS_PER_ROW_GROUP, RunsWriter, first_run, read_rows, row_count, write_hive_part};
+pub use spool::Spool;
