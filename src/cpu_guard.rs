@@ -9,7 +9,7 @@
 //! use AVX or BMI. The block uses only baseline instructions and Linux's `write` and
 //! `exit_group` system calls. It checks x86-64-v3 only: a build for a newer CPU (say
 //! `-C target-cpu=native` on an AVX-512 machine) is not covered. Tested under
-//! `qemu-x86_64 -cpu Nehalem` and `-cpu SandyBridge` (tests/it/cli.rs).
+//! `qemu-x86_64 -cpu Nehalem`, `SandyBridge` and `Opteron_G5` (tests/it/cli.rs).
 //!
 //! This file belongs to the binary (`mod cpu_guard` in main.rs), not to the library: the
 //! constructor must be linked into every `prox-mc` executable.

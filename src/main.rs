@@ -206,29 +206,19 @@ mod cpu_guard;
 fn main() -> ExitCode {
     match Cli::parse().command {
         Command::Sim { file, out, force, no_plots } => {
-            done(cmd::sim::sim(&file, out.as_deref(), force, no_plots), |o| {
-                let c = &o.campaign;
-                let text = format!(
-                    "{}: {}\n\n{}\nwrote {}/\n",
-                    c.name,
-                    c.description.as_deref().unwrap_or(""),
-                    o.table,
-                    o.out_dir.display()
-                );
-                (text, true)
-            })
+            done(cmd::sim::sim(&file, out.as_deref(), force, no_plots), |o| (cmd::sim::report(o), true))
         }
         Command::Run { args, resume, shard, hive } => {
             let (file, mut opts) = args.run_options();
             (opts.resume, opts.shard, opts.hive) = (resume, shard, hive);
-            done(cmd::run::run(&file, &opts), |o| (prox_mc::report::run_outcome(o), o.passed()))
+            done(cmd::run::run(&file, &opts), |d| (cmd::run::report(d), d.outcome.passed()))
         }
         Command::Check { file, runs, seed } => {
             done(cmd::check::check(&file, runs, seed), |o| (cmd::check::report(o), true))
         }
         Command::Tune(args) => {
             let (file, opts) = args.tune_options();
-            done(cmd::tune::tune(&file, &opts), |o| (prox_mc::report::tune_outcome(o), o.best().is_some()))
+            done(cmd::tune::tune(&file, &opts), |d| (cmd::tune::report(d), d.outcome.best().is_some()))
         }
         Command::Replay { file, run, controller, seed, out, force } => {
             done(cmd::replay::replay(&file, run, controller.map(Into::into), seed, out.as_deref(), force), |o| {
@@ -236,8 +226,8 @@ fn main() -> ExitCode {
             })
         }
         Command::Merge { dirs, out, force, hive, no_plots } => {
-            done(cmd::merge::merge(&dirs, &out, force, cmd::merge::MergeOptions { hive, no_plots }), |o| {
-                (prox_mc::report::run_outcome(o), o.passed())
+            done(cmd::merge::merge(&dirs, &out, force, cmd::merge::MergeOptions { hive, no_plots }), |d| {
+                (cmd::merge::report(d), d.outcome.passed())
             })
         }
         Command::Schema => done(Ok(cmd::schema::schema()), |s| (format!("{s}\n"), true)),

@@ -28,9 +28,23 @@ use polars::prelude::*;
 /// them from the file.
 pub trait RunColumns {
     /// Rows in the table.
-    fn rows(&self) -> PolarsResult<usize>;
+    fn rows(&self) -> Result<usize, ColumnsError>;
     /// The first `rows` rows of columns `names`.
-    fn read(&self, names: &[&str], rows: usize) -> PolarsResult<DataFrame>;
+    fn read(&self, names: &[&str], rows: usize) -> Result<DataFrame, ColumnsError>;
+}
+
+/// Why the runs could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum ColumnsError {
+    /// the source could not be opened or read
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// the columns could not be decoded
+    #[error(transparent)]
+    Polars(#[from] PolarsError),
+    /// the rows are not those of the campaign (a count or an order)
+    #[error("{0}")]
+    Invalid(String),
 }
 
 /// The metrics whose sensitivities are computed and drawn: each error's settling time and
@@ -144,7 +158,7 @@ pub struct CampaignData {
 }
 
 /// Column `name` of `df` as f64, nulls as NaN, every `nc`-th row from row `c`.
-fn f64_rows(df: &DataFrame, name: &str, c: usize, nc: usize) -> PolarsResult<Vec<f64>> {
+fn f64_rows(df: &DataFrame, name: &str, c: usize, nc: usize) -> Result<Vec<f64>, ColumnsError> {
     let col = df.column(name)?.f64()?;
     Ok(col.iter().skip(c).step_by(nc).map(|v| v.unwrap_or(f64::NAN)).collect())
 }
@@ -152,16 +166,22 @@ fn f64_rows(df: &DataFrame, name: &str, c: usize, nc: usize) -> PolarsResult<Vec
 impl CampaignData {
     /// Read the key metrics of the runs of `source`, flown with `controllers` (rows in
     /// (run, controller) order, as `output::RunsWriter` writes them; checked).
-    pub fn read(source: &dyn RunColumns, controllers: &[ControllerKind]) -> PolarsResult<Self> {
+    pub fn read(source: &dyn RunColumns, controllers: &[ControllerKind]) -> Result<Self, ColumnsError> {
         Self::read_first(source, controllers, MAX_RUNS)
     }
 
     /// [`CampaignData::read`] of the first `max_runs` runs.
-    pub fn read_first(source: &dyn RunColumns, controllers: &[ControllerKind], max_runs: usize) -> PolarsResult<Self> {
+    pub fn read_first(
+        source: &dyn RunColumns,
+        controllers: &[ControllerKind],
+        max_runs: usize,
+    ) -> Result<Self, ColumnsError> {
         let nc = controllers.len();
         let rows = source.rows()?;
         if nc == 0 || !rows.is_multiple_of(nc) {
-            polars_bail!(ComputeError: "{rows} rows is not a whole number of runs of {nc} controllers");
+            return Err(ColumnsError::Invalid(format!(
+                "{rows} rows is not a whole number of runs of {nc} controllers"
+            )));
         }
         let (total, n) = (rows / nc, (rows / nc).min(max_runs));
         let head = source.read(&["controller", "status"], n * nc)?;
@@ -169,7 +189,7 @@ impl CampaignData {
         for (i, name) in column("controller")?.iter().enumerate() {
             let want = controllers[i % nc].name();
             if name != Some(want) {
-                polars_bail!(ComputeError: "row {i} is controller {name:?}, not {want}");
+                return Err(ColumnsError::Invalid(format!("row {i} is controller {name:?}, not {want}")));
             }
         }
         let statuses = column("status")?;
@@ -206,12 +226,12 @@ impl CampaignData {
 
     /// Parameter `name` (a `p_*` column or a [`DERIVED`] one) of every run, NaN where the
     /// scenario was not drawn.
-    pub fn parameter(&self, source: &dyn RunColumns, name: &str) -> PolarsResult<Vec<f64>> {
+    pub fn parameter(&self, source: &dyn RunColumns, name: &str) -> Result<Vec<f64>, ColumnsError> {
         let nc = self.controllers.len();
         let cols = |body: &str, key: &str, k: usize| -> Vec<String> {
             (1..=k).map(|i| format!("p_{body}_{key}_{i}")).collect()
         };
-        let norm = |names: &[String], other: Option<&[String]>| -> PolarsResult<Vec<f64>> {
+        let norm = |names: &[String], other: Option<&[String]>| -> Result<Vec<f64>, ColumnsError> {
             let mut all: Vec<&str> = names.iter().map(String::as_str).collect();
             all.extend(other.unwrap_or_default().iter().map(String::as_str));
             let df = source.read(&all, self.n * nc)?;
@@ -280,7 +300,7 @@ pub struct Sensitivity {
 
 impl Sensitivity {
     /// Compute it from the runs of `source` and their key metrics in `data`.
-    pub fn compute(source: &dyn RunColumns, data: &CampaignData) -> PolarsResult<Self> {
+    pub fn compute(source: &dyn RunColumns, data: &CampaignData) -> Result<Self, ColumnsError> {
         let columns: Vec<(ControllerKind, usize)> =
             data.controllers.iter().flat_map(|&c| (0..KEY_METRICS.len()).map(move |k| (c, k))).collect();
         let metric_ranks: Vec<Vec<f32>> = (0..data.controllers.len())

@@ -5,7 +5,7 @@ use super::isolate::{QuietPanics, fault_panic_group, fault_panic_run, isolated, 
 use super::spec::Campaign;
 use crate::control::ControllerSpec;
 use crate::scenario::{N_PARAMS, SampleError, Scenario};
-use crate::sim::{RunRecord, RunStatus, fly, fly_lanes};
+use crate::sim::{RunRecord, RunStatus, Trace, fly, fly_lanes, fly_observed};
 
 /// One row of runs.parquet: a run's record and the scenario values it applied (`None`
 /// when its scenario could not be drawn).
@@ -156,4 +156,31 @@ pub fn sample_failed(run: u64, spec: &ControllerSpec, e: &SampleError) -> RunRow
         },
         params: None,
     }
+}
+
+/// Fly the nominal scenario with every controller of `campaign`, with a trace (`prox-mc
+/// sim`).
+pub fn fly_nominal(campaign: &Campaign, scenario: &Scenario) -> (Vec<RunRecord>, Trace) {
+    let mut trace = Trace::new(campaign.trace_every());
+    let records =
+        campaign.controllers.iter().map(|spec| fly_observed(0, scenario, spec, &campaign.sim, &mut trace)).collect();
+    (records, trace)
+}
+
+/// Fly run `run` of `campaign` with each of `specs`, drawn from the same keyed streams as
+/// [`fly_run`] draws it and flown by the same code with a trace observer attached, so its
+/// rows are [`fly_run`]'s bit for bit (`prox-mc replay`).
+pub fn fly_replay(campaign: &Campaign, run: u64, specs: &[ControllerSpec]) -> (Vec<RunRow>, Trace) {
+    let mut trace = Trace::new(campaign.trace_every());
+    let rows = match campaign.spec.draw(campaign.seed, run) {
+        Ok(scenario) => specs
+            .iter()
+            .map(|spec| {
+                let record = isolated(run, spec, || fly_observed(run, &scenario, spec, &campaign.sim, &mut trace));
+                RunRow { record, params: Some(scenario.params()) }
+            })
+            .collect(),
+        Err(e) => specs.iter().map(|spec| sample_failed(run, spec, &e)).collect(),
+    };
+    (rows, trace)
 }

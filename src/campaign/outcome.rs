@@ -3,7 +3,6 @@
 use super::spec::Campaign;
 use crate::gates::Verdict;
 use crate::summary::SummaryTable;
-use std::path::PathBuf;
 
 /// Counts of each run status, per controller, in campaign order.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -40,7 +39,6 @@ pub struct Flown {
 /// What `prox-mc run` or `merge` produced.
 pub struct RunOutcome {
     pub campaign: Campaign,
-    pub out_dir: PathBuf,
     pub flown: Flown,
     pub summary: SummaryTable,
     pub verdicts: Vec<Verdict>,

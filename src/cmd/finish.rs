@@ -1,6 +1,7 @@
 //! The end of `run` and `merge`: runs.parquet assembled from its parts, then
-//! summary.parquet, paired.parquet, the gate files, sensitivity.parquet, the figures,
-//! report.html and the complete manifest, in that order; the parts are removed last.
+//! summary.parquet, the Hive copy (`--hive`), paired.parquet, the gate files,
+//! sensitivity.parquet, the figures, report.html and the complete manifest, in that order;
+//! the parts are removed last.
 
 use super::Outputs;
 use super::error::Error;

@@ -1,6 +1,7 @@
 //! `prox-mc merge`: check that shard outputs come from the same campaign, are complete and
 //! cover every run exactly once, then write the outputs of a single-machine run.
 
+use super::Done;
 use super::error::Error;
 use super::finish::{Finishing, finish_campaign};
 use crate::campaign::{CHUNK_RUNS, Flown, RunOutcome};
@@ -41,8 +42,9 @@ fn bad(dir: &Path, rule: impl Into<String>) -> Error {
 
 /// Merge the shard outputs `dirs` into `out`: the same parts, so the same runs.parquet
 /// bytes, and the summary.parquet, paired.parquet, gates and manifest of a
-/// single-machine run. Nothing is written unless every shard checks out.
-pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, opts: MergeOptions) -> Result<RunOutcome, Error> {
+/// single-machine run. Nothing is written unless every shard's manifest, campaign and
+/// run range check out; the rows are then checked chunk by chunk as they are copied.
+pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, opts: MergeOptions) -> Result<Done<RunOutcome>, Error> {
     let t0 = Instant::now();
     let mut shards = Vec::new();
     for dir in dirs {
@@ -154,5 +156,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, opts: MergeOptions) -> R
         finish_campaign(&loaded, &hash, dir.clone(), writer, 0..loaded.campaign.runs, &finishing, t0)?;
     let wall_s = t0.elapsed().as_secs_f64();
     let flown = Flown { counts, busy_s: 0.0, flown_runs: 0 };
-    Ok(RunOutcome { campaign: loaded.campaign, out_dir: dir.path().to_path_buf(), flown, summary, verdicts, wall_s })
+    let outcome = RunOutcome { campaign: loaded.campaign, flown, summary, verdicts, wall_s };
+    Ok(Done { outcome, out_dir: dir.path().to_path_buf() })
+}
+
+/// What `prox-mc merge` prints: as `prox-mc run`.
+pub fn report(d: &Done<RunOutcome>) -> String {
+    crate::report::run_outcome(&d.outcome, &d.out_dir)
 }

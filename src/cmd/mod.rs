@@ -22,6 +22,12 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// What a command produced, and the directory it wrote.
+pub struct Done<T> {
+    pub outcome: T,
+    pub out_dir: PathBuf,
+}
+
 /// The default output directory of a file named `name`: `results/<name>/`.
 pub fn default_out(name: &str) -> PathBuf {
     Path::new("results").join(name)

@@ -2,17 +2,16 @@
 //!
 //! The run's scenario is drawn from the same (seed, run, parameter path) streams as
 //! `prox-mc run` draws it, and flown by the same code with a trace observer attached
-//! (which only reads the state), so its metrics equal that run's rows of runs.parquet bit
-//! for bit. That makes any suspicious run of an overnight campaign reproducible on a
-//! laptop.
+//! (which only reads the state; `campaign::fly_replay`), so its metrics equal that run's
+//! rows of runs.parquet bit for bit. That makes any suspicious run of an overnight
+//! campaign reproducible on a laptop.
 
 use super::Outputs;
 use super::error::Error;
-use crate::campaign::{Campaign, RunRow, isolated, sample_failed};
+use crate::campaign::{Campaign, RunRow, fly_replay};
 use crate::config;
 use crate::control::{ControllerKind, ControllerSpec};
 use crate::output::{runs_frame, trace_frame};
-use crate::sim::{Trace, fly_observed};
 use std::path::{Path, PathBuf};
 
 /// What `prox-mc replay` produced.
@@ -59,17 +58,7 @@ pub fn replay(
     let out_dir =
         out.map(Path::to_path_buf).unwrap_or_else(|| super::default_out(&campaign.name).join(format!("replay-{run}")));
     let mut outputs = Outputs::prepare(&out_dir, force)?;
-    let mut trace = Trace::new(campaign.trace_every());
-    let rows: Vec<RunRow> = match campaign.spec.draw(campaign.seed, run) {
-        Ok(scenario) => specs
-            .iter()
-            .map(|spec| {
-                let record = isolated(run, spec, || fly_observed(run, &scenario, spec, &campaign.sim, &mut trace));
-                RunRow { record, params: Some(scenario.params()) }
-            })
-            .collect(),
-        Err(e) => specs.iter().map(|spec| sample_failed(run, spec, &e)).collect(),
-    };
+    let (rows, trace) = fly_replay(&campaign, run, &specs);
     outputs.clear_stale()?;
     outputs.frame("runs.parquet", runs_frame(&rows))?;
     if !trace.rows.is_empty() {

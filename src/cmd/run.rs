@@ -2,6 +2,7 @@
 //! interrupted campaign with `--resume`), fly chunk after chunk into durable parts of
 //! runs.parquet, then write the statistics, gates, figures, report and manifest.
 
+use super::Done;
 use super::error::{Error, exit};
 use super::finish::{Finishing, finish_campaign};
 use super::progress_bar;
@@ -48,18 +49,13 @@ fn resume_command(file: &Path, opts: &RunOptions, out: &Path) -> String {
     cmd
 }
 
-/// The state file of an interrupted campaign in `dir`.
-fn state_path(dir: &Path) -> PathBuf {
-    dir.join(".runs.parquet.parts").join("state.json")
-}
-
 /// Validate, check the output directory, fly (or, with `--resume`, fly what is left),
 /// write runs.parquet, summary.parquet, paired.parquet, manifest.json and (with gates)
 /// thresholds.json and junit.xml. Nothing is written when the file or the options are
 /// invalid. Every chunk is committed durably as it finishes; on SIGINT or SIGTERM the
 /// chunk in flight is abandoned, the manifest says what is complete, and the command
 /// returns [`Error::Interrupted`] with the resume command.
-pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
+pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
     let mut loaded = config::load_file(file)?;
     loaded.override_with(opts.runs, opts.seed)?;
     let hash = loaded.hash();
@@ -69,7 +65,7 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
         Some(sh) => super::default_out(&campaign.name).join(format!("shard-{}-of-{}", sh.k, sh.n)),
     };
     let out_dir = opts.out.clone().unwrap_or(default_out);
-    let state = ResumeState { campaign_hash: hash.clone(), shard: opts.shard, chunk_runs: CHUNK_RUNS };
+    let state = ResumeState::new(&hash, opts.shard);
     let all = 0..chunk_count(campaign.runs);
     if let Some(sh) = opts.shard
         && sh.n > all.end
@@ -80,14 +76,11 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
             format!("the campaign has only {} chunks of {CHUNK_RUNS} runs, so N must be at most {}", all.end, all.end),
         ));
     }
-    let interrupted = state_path(&out_dir).exists();
+    let interrupted = ResumeState::path(&out_dir).exists();
     let resume_refused = |rule: String| Error::refused("--resume", out_dir.display(), rule);
     let (dir, mut writer) = if opts.resume && interrupted {
         let dir = OutputDir::existing(&out_dir)?;
-        let text = std::fs::read_to_string(state_path(dir.path())).unwrap_or_default();
-        let old: ResumeState = serde_json::from_str(&text).map_err(|e| {
-            resume_refused(format!("its .runs.parquet.parts/state.json is unreadable ({e}); start again with --force"))
-        })?;
+        let old = ResumeState::read(dir.path()).map_err(&resume_refused)?;
         if old != state {
             return Err(resume_refused(if old.campaign_hash != state.campaign_hash {
                 format!(
@@ -129,7 +122,7 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
         }
         let writer = RunsWriter::create(&dir, "runs.parquet")?;
         let json = serde_json::to_string_pretty(&state).expect("JSON values serialise");
-        write_durably(&state_path(dir.path()), json.as_bytes())?;
+        write_durably(&ResumeState::path(dir.path()), json.as_bytes())?;
         (dir, writer)
     };
 
@@ -196,5 +189,11 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<RunOutcome, Error> {
     };
     let (summary, verdicts, counts) = finish_campaign(&loaded, &hash, dir.clone(), writer, runs, &finishing, t0)?;
     let flown = Flown { counts, busy_s, flown_runs };
-    Ok(RunOutcome { campaign: loaded.campaign, out_dir: dir.path().to_path_buf(), flown, summary, verdicts, wall_s })
+    let outcome = RunOutcome { campaign: loaded.campaign, flown, summary, verdicts, wall_s };
+    Ok(Done { outcome, out_dir: dir.path().to_path_buf() })
+}
+
+/// What `prox-mc run` prints: the summary table, the gates and where the files are.
+pub fn report(d: &Done<RunOutcome>) -> String {
+    crate::report::run_outcome(&d.outcome, &d.out_dir)
 }

@@ -4,11 +4,10 @@
 
 use super::Outputs;
 use super::error::Error;
-use crate::campaign::{Campaign, RunRow};
+use crate::campaign::{Campaign, RunRow, fly_nominal};
 use crate::config;
 use crate::output::{runs_frame, trace_frame};
-use crate::scenario::Scenario;
-use crate::sim::{RunRecord, Trace, fly_observed};
+use crate::sim::RunRecord;
 use std::path::{Path, PathBuf};
 
 /// What `prox-mc sim` produced.
@@ -17,14 +16,6 @@ pub struct SimOutcome {
     pub records: Vec<RunRecord>,
     pub table: String,
     pub out_dir: PathBuf,
-}
-
-/// Fly the nominal scenario of every controller of `campaign`, with a trace.
-pub fn fly_nominal(campaign: &Campaign, scenario: &Scenario) -> (Vec<RunRecord>, Trace) {
-    let mut trace = Trace::new(campaign.trace_every());
-    let records =
-        campaign.controllers.iter().map(|spec| fly_observed(0, scenario, spec, &campaign.sim, &mut trace)).collect();
-    (records, trace)
 }
 
 /// Validate `file`, check the output directory, fly, write. `out` defaults to
@@ -68,4 +59,11 @@ pub fn sim(file: &Path, out: Option<&Path>, force: bool, no_plots: bool) -> Resu
     outputs.written(crate::report::html::REPORT);
     let dir = outputs.finish()?;
     Ok(SimOutcome { campaign, records, table, out_dir: dir.path().to_path_buf() })
+}
+
+/// What `prox-mc sim` prints: the campaign's name and description, the table, and where
+/// the files are.
+pub fn report(o: &SimOutcome) -> String {
+    let c = &o.campaign;
+    format!("{}: {}\n\n{}\nwrote {}/\n", c.name, c.description.as_deref().unwrap_or(""), o.table, o.out_dir.display())
 }

@@ -2,7 +2,7 @@
 //! tune.parquet, tune_runs.parquet, best.yaml, the figures, report.html and manifest.json.
 
 use super::error::Error;
-use super::{Outputs, progress_bar};
+use super::{Done, Outputs, progress_bar};
 use crate::config;
 use crate::output::manifest::{MANIFEST_VERSION, Rung, TuneManifest};
 use crate::output::tune::{best_yaml, tune_frame, tune_runs_frame, tune_runs_schema};
@@ -26,7 +26,7 @@ pub struct TuneOptions {
 
 /// Validate, fly every candidate (with halving, rung by rung), score, rank, and write the
 /// outputs. Nothing is written when the files or the options are invalid.
-pub fn tune(file: &Path, opts: &TuneOptions) -> Result<TuneOutcome, Error> {
+pub fn tune(file: &Path, opts: &TuneOptions) -> Result<Done<TuneOutcome>, Error> {
     let mut loaded = config::tune::load(file)?;
     loaded.override_with(opts.runs, opts.seed)?;
     let tune = &loaded.tune;
@@ -56,7 +56,6 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<TuneOutcome, Error> {
         entries: searched.entries,
         rungs: searched.rungs,
         simulations: searched.simulations,
-        out_dir: out.dir().path().to_path_buf(),
         wall_s,
     };
     out.frame("tune.parquet", tune_frame(&outcome))?;
@@ -82,7 +81,13 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<TuneOutcome, Error> {
         ],
         opts.no_plots,
     );
-    crate::report::pages::tune(out.dir(), &ran, &t.name, &crate::report::tune_outcome(&outcome), &drawn)?;
+    crate::report::pages::tune(
+        out.dir(),
+        &ran,
+        &t.name,
+        &crate::report::tune_outcome(&outcome, out.dir().path()),
+        &drawn,
+    )?;
     out.written(crate::report::html::REPORT);
     let flyable = outcome.candidates.iter().filter(|c| c.skipped.is_none()).count() as u64;
     out.manifest(|files| TuneManifest {
@@ -106,7 +111,13 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<TuneOutcome, Error> {
         threads: rayon::current_num_threads(),
         files,
     })?;
-    out.finish()?;
+    let dir = out.finish()?;
     writer.remove_parts()?;
-    Ok(outcome)
+    Ok(Done { outcome, out_dir: dir.path().to_path_buf() })
+}
+
+/// What `prox-mc tune` prints: the ranking, the Pareto front, the best gains and where
+/// the files are.
+pub fn report(d: &Done<TuneOutcome>) -> String {
+    crate::report::tune_outcome(&d.outcome, &d.out_dir)
 }

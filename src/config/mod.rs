@@ -1,5 +1,6 @@
 //! Campaign files: YAML into raw serde structs that mirror the file
-//! (`deny_unknown_fields`), then validation into a fully built [`Campaign`].
+//! (`deny_unknown_fields`), then validation into a [`CampaignFile`]: the engine's
+//! [`Campaign`], fully built, with the resolved file beside it.
 //!
 //! Every rejection names the field, the value and the rule, and all of a file's problems
 //! are reported at once. Nothing runs and nothing is written before validation passes.

@@ -2,7 +2,7 @@
 //! columns at a time.
 
 use super::dir::OutputError;
-use crate::sensitivity::RunColumns;
+use crate::sensitivity::{ColumnsError, RunColumns};
 use polars::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -20,25 +20,29 @@ impl ParquetColumns {
         &self.path
     }
 
-    /// The output error of a failed read of this file.
-    pub fn error(&self, source: PolarsError) -> OutputError {
-        OutputError::Parquet { path: self.path.clone(), source }
+    /// The output error of a failed read of this file: an I/O failure or rows that are
+    /// not the campaign's are `Io`, an undecodable file `Parquet`.
+    pub fn error(&self, e: ColumnsError) -> OutputError {
+        let path = self.path.clone();
+        match e {
+            ColumnsError::Io(source) => OutputError::Io { path, source },
+            ColumnsError::Polars(source) => OutputError::Parquet { path, source },
+            ColumnsError::Invalid(why) => OutputError::Io { path, source: std::io::Error::other(why) },
+        }
+    }
+
+    fn reader(&self) -> Result<ParquetReader<std::fs::File>, ColumnsError> {
+        Ok(ParquetReader::new(std::fs::File::open(&self.path)?))
     }
 }
 
 impl RunColumns for ParquetColumns {
-    fn rows(&self) -> PolarsResult<usize> {
-        let file =
-            std::fs::File::open(&self.path).map_err(|e| polars_err!(ComputeError: "{}: {e}", self.path.display()))?;
-        ParquetReader::new(file).num_rows()
+    fn rows(&self) -> Result<usize, ColumnsError> {
+        Ok(self.reader()?.num_rows()?)
     }
 
-    fn read(&self, names: &[&str], rows: usize) -> PolarsResult<DataFrame> {
-        let file =
-            std::fs::File::open(&self.path).map_err(|e| polars_err!(ComputeError: "{}: {e}", self.path.display()))?;
-        ParquetReader::new(file)
-            .with_columns(Some(names.iter().map(|s| s.to_string()).collect()))
-            .with_slice(Some((0, rows)))
-            .finish()
+    fn read(&self, names: &[&str], rows: usize) -> Result<DataFrame, ColumnsError> {
+        let columns = Some(names.iter().map(|s| s.to_string()).collect());
+        Ok(self.reader()?.with_columns(columns).with_slice(Some((0, rows))).finish()?)
     }
 }

@@ -110,12 +110,36 @@ pub enum Manifest {
     Complete(Box<CompleteManifest>),
 }
 
-/// The two fields every version of the manifest is read by first.
+/// What every version of a record is read by first: its version, and which prox-mc wrote
+/// it, each of any JSON type (a later version may change anything else).
 #[derive(Deserialize)]
 struct Header {
-    manifest_version: Option<u32>,
-    state: Option<State>,
-    prox_mc_version: Option<String>,
+    manifest_version: Option<serde_json::Value>,
+    prox_mc_version: Option<serde_json::Value>,
+}
+
+/// The state of a manifest of this version.
+#[derive(Deserialize)]
+struct StateOf {
+    state: State,
+}
+
+/// Check that `text`, the record `name` (manifest.json, state.json), is of this version.
+fn check_version(text: &str, name: &str) -> Result<(), String> {
+    let header: Header = serde_json::from_str(text).map_err(|e| format!("its {name} is not a prox-mc record: {e}"))?;
+    if header.manifest_version == Some(serde_json::Value::from(MANIFEST_VERSION)) {
+        return Ok(());
+    }
+    let by = match header.prox_mc_version {
+        Some(serde_json::Value::String(v)) => format!(" (written by prox-mc {v})"),
+        _ => String::new(),
+    };
+    let version =
+        header.manifest_version.map_or("no manifest_version".to_string(), |v| format!("manifest version {v}"));
+    Err(format!(
+        "its {name} has {version}{by}; this prox-mc {} reads manifest version {MANIFEST_VERSION} only: use the prox-mc that wrote it, or start again with --force",
+        env!("CARGO_PKG_VERSION")
+    ))
 }
 
 /// The manifest.json of directory `dir`: `None` when there is none; the reason when it
@@ -127,25 +151,12 @@ pub fn read(dir: &Path) -> Result<Option<Manifest>, String> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(format!("its manifest.json cannot be read ({e})")),
     };
-    let header: Header =
-        serde_json::from_str(&text).map_err(|e| format!("its manifest.json is not a manifest: {e}"))?;
-    match header.manifest_version {
-        Some(MANIFEST_VERSION) => {}
-        other => {
-            let by = header.prox_mc_version.map(|v| format!(" (prox-mc {v})")).unwrap_or_default();
-            let version = other.map_or("no manifest_version".to_string(), |v| format!("manifest version {v}"));
-            return Err(format!(
-                "its manifest.json has {version}{by}; this prox-mc {} reads manifest version {MANIFEST_VERSION} only: use the prox-mc that wrote it, or start again with --force",
-                env!("CARGO_PKG_VERSION")
-            ));
-        }
-    }
+    check_version(&text, "manifest.json")?;
     let bad =
         |e: serde_json::Error| format!("its manifest.json (manifest version {MANIFEST_VERSION}) is malformed: {e}");
-    Ok(Some(match header.state {
-        Some(State::InProgress) => Manifest::InProgress(serde_json::from_str(&text).map_err(bad)?),
-        Some(State::Complete) => Manifest::Complete(Box::new(serde_json::from_str(&text).map_err(bad)?)),
-        None => return Err("its manifest.json has no state".into()),
+    Ok(Some(match serde_json::from_str::<StateOf>(&text).map_err(bad)?.state {
+        State::InProgress => Manifest::InProgress(serde_json::from_str(&text).map_err(bad)?),
+        State::Complete => Manifest::Complete(Box::new(serde_json::from_str(&text).map_err(bad)?)),
     }))
 }
 
@@ -188,9 +199,39 @@ pub struct Rung {
 
 /// What an interrupted or sharded campaign keeps next to its parts
 /// (`.runs.parquet.parts/state.json`), so that `--resume` continues the same campaign.
+/// It follows the manifest's version rule.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ResumeState {
+    pub manifest_version: u32,
+    pub prox_mc_version: String,
     pub campaign_hash: String,
     pub shard: Option<Shard>,
     pub chunk_runs: u64,
+}
+
+impl ResumeState {
+    /// The state of a campaign with hash `campaign_hash`, flown as `shard`.
+    pub fn new(campaign_hash: &str, shard: Option<Shard>) -> Self {
+        Self {
+            manifest_version: MANIFEST_VERSION,
+            prox_mc_version: env!("CARGO_PKG_VERSION").into(),
+            campaign_hash: campaign_hash.into(),
+            shard,
+            chunk_runs: crate::campaign::CHUNK_RUNS,
+        }
+    }
+
+    /// The state file of an interrupted campaign in `dir`.
+    pub fn path(dir: &Path) -> std::path::PathBuf {
+        dir.join(".runs.parquet.parts").join("state.json")
+    }
+
+    /// The state file in `dir`, of this version; the reason when it cannot be trusted.
+    pub fn read(dir: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(Self::path(dir))
+            .map_err(|e| format!("its .runs.parquet.parts/state.json cannot be read ({e})"))?;
+        check_version(&text, ".runs.parquet.parts/state.json")?;
+        serde_json::from_str(&text).map_err(|e| format!("its .runs.parquet.parts/state.json is malformed: {e}"))
+    }
 }

@@ -14,6 +14,7 @@ use crate::scenario::Scenario;
 use crate::sim::{ERROR_NAMES, ERROR_UNITS, RunRecord, RunStatus, TraceRow};
 use crate::tune::{Candidate, Entry, TuneOutcome, TuneSpec};
 use std::fmt::Write as _;
+use std::path::Path;
 
 /// One published entry: convergence time [s] and precision, in the error's unit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -237,7 +238,7 @@ pub fn run_table(campaign: &Campaign, summary: &crate::summary::SummaryTable) ->
 }
 
 /// Everything `prox-mc run` prints: header, summary table, gates, where the files are.
-pub fn run_outcome(o: &RunOutcome) -> String {
+pub fn run_outcome(o: &RunOutcome, out_dir: &Path) -> String {
     let c = &o.campaign;
     let mut out = format!(
         "{}: {} runs x {} controller(s), seed {}, {:.1} s wall ({:.1} runs/s)\n\n",
@@ -267,13 +268,13 @@ pub fn run_outcome(o: &RunOutcome) -> String {
             format!("{failed} of {} gates FAILED\n", o.verdicts.len())
         };
     }
-    out += &format!("\nwrote {}/\n", o.out_dir.display());
+    out += &format!("\nwrote {}/\n", out_dir.display());
     out
 }
 
 /// Everything `prox-mc tune` prints: header, skipped candidates, the final rung's top 10,
 /// its Pareto front, the best gains and where the files are.
-pub fn tune_outcome(o: &TuneOutcome) -> String {
+pub fn tune_outcome(o: &TuneOutcome, out_dir: &Path) -> String {
     let t = &o.tune;
     let flown = o.candidates.iter().filter(|c| c.skipped.is_none()).count();
     let mut out = format!(
@@ -367,9 +368,9 @@ pub fn tune_outcome(o: &TuneOutcome) -> String {
             if let Some(base) = ranking.iter().find(|e| o.candidates[e.candidate as usize].is_base) {
                 out += &format!(" (base gains: {}, rank {})", sci(base.score.objective), base.rank);
             }
-            out += &format!("\nwrote {}/ (best.yaml holds the gains)\n", o.out_dir.display());
+            out += &format!("\nwrote {}/ (best.yaml holds the gains)\n", out_dir.display());
         }
-        None => out += &format!("\nno feasible candidate; wrote {}/\n", o.out_dir.display()),
+        None => out += &format!("\nno feasible candidate; wrote {}/\n", out_dir.display()),
     }
     out
 }

@@ -8,7 +8,6 @@ use crate::campaign::{RunRow, fly_one_group};
 use crate::sim::LANE_GROUP;
 use crate::summary::Side;
 use rayon::prelude::*;
-use std::path::PathBuf;
 
 /// (candidate, run) items per parallel chunk: one part of tune_runs.parquet.
 pub const CHUNK_ITEMS: usize = 256;
@@ -22,7 +21,6 @@ pub struct TuneOutcome {
     pub rungs: Vec<(u64, usize)>,
     /// simulations flown (one candidate on one scenario)
     pub simulations: u64,
-    pub out_dir: PathBuf,
     pub wall_s: f64,
 }
 

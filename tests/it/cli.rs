@@ -45,7 +45,7 @@ fn sim_writes_the_contract_columns_and_refuses_to_overwrite() {
 
     // The file holds exactly what the library computes.
     let c = campaign("paper_case1.yaml");
-    let (records, trace) = prox_mc::cmd::sim::fly_nominal(&c, &c.scenario);
+    let (records, trace) = prox_mc::campaign::fly_nominal(&c, &c.scenario);
     let peaks: Vec<f64> = runs.column("r_e_steady_peak").unwrap().f64().unwrap().into_no_null_iter().collect();
     assert_eq!(peaks, records.iter().map(|r| r.metrics.unwrap().errors[2].steady_peak).collect::<Vec<_>>());
 
@@ -241,7 +241,7 @@ fn sim_refuses_a_campaign_without_a_nominal_scenario() {
     assert!(!out.exists(), "nothing is written");
 }
 
-/// The start-up CPU check (src/main.rs, `cpu_guard`), on emulated CPUs: a build for
+/// The start-up CPU check (src/cpu_guard.rs), on emulated CPUs: a build for
 /// x86-64-v3 started on a CPU without AVX (Nehalem), without AVX2 and BMI (Sandy Bridge)
 /// or without BMI2 and MOVBE (AMD Piledriver, `Opteron_G5`) exits 4 with the message and
 /// nothing on stdout, and runs on a Haswell; a baseline build runs on all four. Needs

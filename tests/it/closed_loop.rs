@@ -1,7 +1,7 @@
 //! The closed loop: step halving, divergence handling, and the README's tables.
 
 use super::common::{campaign, read, repo};
-use prox_mc::cmd::sim::fly_nominal;
+use prox_mc::campaign::fly_nominal;
 use prox_mc::config::DEFAULT_STEP_S;
 use prox_mc::control::{ControllerSpec, PdHinfGains};
 use prox_mc::sim::{ERROR_NAMES, RunStatus, fly};

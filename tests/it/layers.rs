@@ -24,9 +24,9 @@ const LAYERS: [(&str, &[&str]); 5] = [
 /// touch no serialisation, Parquet, thread pool or file system; the engine no file
 /// system, figures or progress bars.
 const FORBIDDEN: [(&str, &[&str]); 3] = [
-    ("physics and control", &["serde", "polars", "rayon", "std::fs", "File::"]),
-    ("flight", &["serde", "polars", "rayon", "std::fs", "File::"]),
-    ("engine", &["std::fs", "File::", "plotters", "indicatif"]),
+    ("physics and control", &["serde", "polars", "rayon", "std::fs", "fs::", "File::"]),
+    ("flight", &["serde", "polars", "rayon", "std::fs", "fs::", "File::"]),
+    ("engine", &["std::fs", "fs::", "File::", "plotters", "indicatif"]),
 ];
 
 /// The module path of a file under `src/` (`None` for the binary's files).
@@ -57,12 +57,19 @@ fn without_test_modules(code: &str) -> String {
     let mut rest = code;
     while let Some(at) = rest.find("#[cfg(test)]") {
         let after = rest[at + "#[cfg(test)]".len()..].trim_start();
-        let Some(open) = after.strip_prefix("mod ").and_then(|m| m.find('{').map(|k| (m, k))) else {
+        let Some(m) = after.strip_prefix("mod ") else {
             out.push_str(&rest[..at + 1]);
             rest = &rest[at + 1..];
             continue;
         };
-        let (body, k) = open;
+        let Some(k) = m.find(['{', ';']) else { break };
+        if m.as_bytes()[k] == b';' {
+            // `#[cfg(test)] mod tests;`: a declaration, its file is its own
+            out.push_str(&rest[..at]);
+            rest = &m[k + 1..];
+            continue;
+        }
+        let body = m;
         let mut depth = 0;
         let mut end = body.len();
         for (i, ch) in body[k..].char_indices() {
@@ -116,7 +123,9 @@ fn stripped(text: &str) -> String {
                 out.push(' ');
             }
             b'r' if (b.get(i + 1) == Some(&b'"') || b.get(i + 1) == Some(&b'#'))
-                && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_')) =>
+                && (i == 0
+                    || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_')
+                    || (b[i - 1] == b'b' && (i == 1 || !(b[i - 2].is_ascii_alphanumeric() || b[i - 2] == b'_')))) =>
             {
                 // a raw string r"..." or r#"..."#
                 let mut j = i + 1;
@@ -149,7 +158,8 @@ fn stripped(text: &str) -> String {
             b'\'' => {
                 // a char literal ('x', '\n', '\u{..}', '"') or a lifetime ('a)
                 if b.get(i + 1) == Some(&b'\\') {
-                    let mut j = i + 2;
+                    // skip the escaped character itself (it may be a quote)
+                    let mut j = i + 3;
                     while j < b.len() && b[j] != b'\'' {
                         j += 1;
                     }
@@ -262,6 +272,14 @@ fn use_tree(s: &str) -> (Vec<Vec<String>>, usize) {
         if i > start && &s[start..i] != "*" {
             segs.push(s[start..i].to_string());
         }
+        // `name as alias`: the path is the name's
+        let after = s[i..].trim_start();
+        if let Some(alias) = after.strip_prefix("as ") {
+            let alias = alias.trim_start();
+            let len = alias.bytes().take_while(|c| c.is_ascii_alphanumeric() || *c == b'_').count();
+            i = s.len() - alias.len() + len;
+            return (vec![segs], i);
+        }
         if s[i..].starts_with("::") {
             i += 2;
         } else {
@@ -310,7 +328,8 @@ fn check(sources: &BTreeMap<String, String>) -> (Vec<String>, usize) {
             if target == file {
                 continue;
             }
-            let target_layer = layer_of(&module_of(target).expect("a module")).expect("checked above");
+            // a target in no layer is reported as its own file
+            let Some(target_layer) = layer_of(&module_of(target).expect("a module")) else { continue };
             if target_layer > layer {
                 bad.push(format!(
                     "{file} ({}) imports crate::{} from {target} ({})",
@@ -420,6 +439,10 @@ fn the_checker_finds_upward_imports_circles_and_forbidden_names() {
 
 #[test]
 fn use_trees_expand_to_every_path() {
+    let aliased = paths_of("use crate::{a as b, c::{d as e, f}};", &[]);
+    assert_eq!(aliased, [vec!["a".to_string()], vec!["c".into(), "d".into()], vec!["c".into(), "f".into()]]);
+    assert_eq!(stripped("x br\"\\\" y '\\'' z"), "x b\"\" y ' ' z");
+    assert_eq!(code_of("a\n#[cfg(test)]\nmod tests;\nuse crate::b;"), "a\n\nuse crate::b;");
     let base = ["m".to_string(), "n".to_string()];
     let p = paths_of("use crate::{a::{b, c::D}, e};\nlet x = super::f::g(1);\npub use k::{self, L};", &base);
     let s: Vec<String> = p.iter().map(|p| p.join("::")).collect();
