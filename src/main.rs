@@ -106,6 +106,10 @@ enum Command {
         /// the run to re-fly (0-based, below the campaign's runs)
         #[arg(long)]
         run: u64,
+        /// the campaign's number of runs, if it was flown with `--runs` [default: the
+        /// file's `runs`]
+        #[arg(long)]
+        runs: Option<u64>,
         /// only this controller [default: every listed controller]
         #[arg(long, value_enum)]
         controller: Option<ControllerArg>,
@@ -220,10 +224,10 @@ fn main() -> ExitCode {
             let (file, opts) = args.tune_options();
             done(cmd::tune::tune(&file, &opts), |d| (cmd::tune::report(d), d.outcome.best().is_some()))
         }
-        Command::Replay { file, run, controller, seed, out, force } => {
-            done(cmd::replay::replay(&file, run, controller.map(Into::into), seed, out.as_deref(), force), |o| {
-                (cmd::replay::report(o), true)
-            })
+        Command::Replay { file, run, runs, controller, seed, out, force } => {
+            let opts =
+                cmd::replay::ReplayOptions { run, runs, controller: controller.map(Into::into), seed, out, force };
+            done(cmd::replay::replay(&file, &opts), |o| (cmd::replay::report(o), true))
         }
         Command::Merge { dirs, out, force, hive, no_plots } => {
             done(cmd::merge::merge(&dirs, &out, force, cmd::merge::MergeOptions { hive, no_plots }), |d| {

@@ -66,7 +66,7 @@ pub fn chunk_runs(chunks: &std::ops::Range<u64>, runs: u64) -> std::ops::Range<u
 }
 
 /// Fly chunks `chunks` of `campaign` in parallel, one chunk at a time, handing each
-/// complete chunk, in run order, to `sink`. `on_runs` is told of every lane group flown
+/// complete chunk, in run order, to `sink` with its index. `on_runs` is told of every lane group flown
 /// (its number of runs), from any thread; `busy_ns` sums the groups' flight times. Stops
 /// before the next chunk, abandoning the one in flight, once `stop` is set (SIGINT,
 /// SIGTERM): returns the runs flown and whether it stopped early.
@@ -76,7 +76,7 @@ pub fn fly_chunks<E>(
     on_runs: &(dyn Fn(u64) + Sync),
     stop: &AtomicBool,
     busy_ns: &AtomicU64,
-    mut sink: impl FnMut(&[RunRow]) -> Result<(), E>,
+    mut sink: impl FnMut(u64, &[RunRow]) -> Result<(), E>,
 ) -> Result<(u64, bool), E> {
     let mut flown = 0;
     for chunk in chunks {
@@ -103,7 +103,7 @@ pub fn fly_chunks<E>(
             .collect();
         let Some(rows) = rows else { return Ok((flown, true)) };
         let rows: Vec<RunRow> = rows.into_iter().flatten().collect();
-        sink(&rows)?;
+        sink(chunk, &rows)?;
         flown += runs.end - runs.start;
     }
     Ok((flown, false))

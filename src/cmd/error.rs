@@ -62,9 +62,10 @@ impl Error {
                 OutputError::NotEmpty(_)
                 | OutputError::NotADirectory(_)
                 | OutputError::Interrupted(_)
-                | OutputError::Busy(_),
+                | OutputError::DanglingLink { .. }
+                | OutputError::Busy { .. },
             ) => exit::INVALID,
-            Self::Output(OutputError::Io { .. }) => exit::IO,
+            Self::Output(OutputError::Io { .. } | OutputError::Corrupt { .. }) => exit::IO,
             Self::Output(OutputError::Parquet { .. } | OutputError::Encode { .. }) | Self::Internal(_) => {
                 exit::INTERNAL
             }

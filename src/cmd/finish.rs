@@ -1,18 +1,25 @@
-//! The end of `run` and `merge`: runs.parquet assembled from its parts, then
-//! summary.parquet, the Hive copy (`--hive`), paired.parquet, the gate files,
-//! sensitivity.parquet, the figures, report.html and the complete manifest, in that order;
-//! the parts are removed last.
+//! The end of `run` and `merge`. First manifest.json is marked in progress (with the
+//! command that finishes the job), so that from this moment the directory says it is a
+//! campaign being finished, never old results mixed with new. Then runs.parquet is
+//! assembled from its verified parts, and summary.parquet, the Hive copy (`--hive`),
+//! paired.parquet, the gate files, sensitivity.parquet, the figures and report.html are
+//! written, each atomically over any older one; the files of an earlier command that this
+//! one did not write are removed; the complete manifest, with the SHA-256 of every file,
+//! is written; and the parts are removed last. A signal between stages stops with exit 5
+//! and the parts kept, so `--resume` finishes.
 
 use super::Outputs;
 use super::error::Error;
+use crate::campaign::Interrupted;
 use crate::campaign::{CHUNK_RUNS, Campaign, Shard, StatusCounts};
 use crate::config::CampaignFile;
 use crate::gates::{self, Verdict};
-use crate::output::manifest::{CompleteManifest, MANIFEST_VERSION, State};
+use crate::output::manifest::{CompleteManifest, InProgressManifest, MANIFEST_VERSION, State};
 use crate::output::{HIVE_DIR, OutputDir, ParquetColumns, RunsWriter, Spool, write_hive_part};
 use crate::plots::Drawn;
 use crate::sensitivity::{CampaignData, Sensitivity};
 use crate::summary::SummaryTable;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// What [`finish_campaign`] returns: the summary, the gate verdicts, the status counts.
@@ -35,6 +42,43 @@ pub struct Finishing {
     pub hive: bool,
     /// skip the figures
     pub no_plots: bool,
+    /// manifest.json while the outputs are written: the directory is in progress, with
+    /// the command that finishes it
+    pub in_progress: InProgressManifest,
+    /// the stop flag of SIGINT/SIGTERM (`run`): looked at between stages
+    pub stop: Option<&'static AtomicBool>,
+}
+
+impl Finishing {
+    /// Between two stages: stop if a signal came (with what is complete kept for
+    /// `--resume`); the fault-injection hooks of the tests act here too.
+    fn stage(&self, name: &str) -> Result<(), Error> {
+        fault_at(name);
+        match self.stop {
+            Some(stop) if stop.load(Ordering::Relaxed) => {
+                let m = &self.in_progress;
+                Err(Error::Interrupted(Interrupted {
+                    complete_runs: m.run_range[1] - m.run_range[0],
+                    total_runs: m.run_range[1] - m.run_range[0],
+                    resume: m.resume.clone(),
+                }))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Fault injection for the durability tests: `PROX_MC_FAULT_SIGNAL_AT=<stage>` raises
+/// SIGTERM at that stage of the finish (as a scheduler would send it), and
+/// `PROX_MC_FAULT_ABORT_AT=<stage>` ends the process there at once (as `kill -9` would).
+/// The stages: assembly, statistics, figures, report, stale, manifest.
+fn fault_at(stage: &str) {
+    if std::env::var("PROX_MC_FAULT_SIGNAL_AT").is_ok_and(|s| s == stage) {
+        let _ = signal_hook::low_level::raise(signal_hook::consts::SIGTERM);
+    }
+    if std::env::var("PROX_MC_FAULT_ABORT_AT").is_ok_and(|s| s == stage) {
+        std::process::abort();
+    }
 }
 
 /// After the flight: assemble runs.parquet from the writer's parts, compute the
@@ -51,9 +95,12 @@ pub fn finish_campaign(
 ) -> Result<Finished, Error> {
     let campaign = &file.campaign;
     let mut out = Outputs::of(dir);
-    out.clear_stale()?;
+    let json = serde_json::to_string_pretty(&f.in_progress).expect("a manifest serialises");
+    out.dir().write_text("manifest.json", &json)?;
+    f.stage("assembly")?;
     writer.finish()?;
     out.written("runs.parquet");
+    f.stage("statistics")?;
     let hwm_flight_kib = vm_hwm_kib();
     let names = campaign.controller_names();
     let mut counts: Vec<(&'static str, StatusCounts)> = names.iter().map(|n| (*n, StatusCounts::default())).collect();
@@ -64,6 +111,7 @@ pub fn finish_campaign(
     let stats = spool.statistics(&names)?;
     out.frame("summary.parquet", Ok(stats.summary.clone()))?;
     if f.hive {
+        out.dir().remove_stale_hive()?;
         for (k, part) in writer.part_paths().iter().enumerate() {
             write_hive_part(out.dir(), part, k)?;
         }
@@ -77,8 +125,10 @@ pub fn finish_campaign(
         crate::output::gates::write(out.dir(), &campaign.name, &verdicts)?;
         crate::output::gates::GATE_FILES.iter().for_each(|n| out.written(*n));
     }
+    f.stage("figures")?;
     let t_figures = Instant::now();
     let (drawn, sensitivity) = figures(campaign, &mut out, f.no_plots)?;
+    f.stage("report")?;
     let ran = super::ran(
         if f.merged_from.is_some() { "prox-mc merge" } else { "prox-mc run" },
         match (&f.campaign_file, &f.merged_from) {
@@ -120,6 +170,10 @@ pub fn finish_campaign(
     crate::report::pages::campaign(out.dir(), &ran, &report, &drawn)?;
     out.written(crate::report::html::REPORT);
     let figures_wall_s = t_figures.elapsed().as_secs_f64();
+    f.stage("stale")?;
+    out.remove_stale()?;
+    f.stage("manifest")?;
+    let sha256 = out.checksums()?;
     out.manifest(|files| CompleteManifest {
         manifest_version: MANIFEST_VERSION,
         state: State::Complete,
@@ -149,8 +203,8 @@ pub fn finish_campaign(
         status_counts: counts.iter().map(|(n, c)| (n.to_string(), c.clone())).collect(),
         gates_passed: verdicts.iter().all(|v| v.passed),
         files,
+        sha256,
     })?;
-    out.finish()?;
     writer.remove_parts()?;
     Ok((stats.table, verdicts, counts))
 }

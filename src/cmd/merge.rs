@@ -4,10 +4,11 @@
 use super::Done;
 use super::error::Error;
 use super::finish::{Finishing, finish_campaign};
+use super::run::shell_quote;
 use crate::campaign::{CHUNK_RUNS, Flown, RunOutcome};
 use crate::config;
-use crate::output::manifest::{self, CompleteManifest, Manifest};
-use crate::output::{OutputDir, RunsWriter, first_run, read_rows, row_count};
+use crate::output::manifest::{self, CompleteManifest, InProgressManifest, MANIFEST_VERSION, Manifest, State};
+use crate::output::{OutputDir, RunsWriter, first_run, read_rows, row_count, runs_frame, sha256_file};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -107,10 +108,22 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, opts: MergeOptions) -> R
         return Err(bad(last, format!("runs {next}..{} are in no shard", campaign.runs)));
     }
 
-    // Check every shard's runs.parquet before anything is written.
+    // Check every shard's runs.parquet before anything is written: its bytes are the ones
+    // its manifest recorded, and it holds the runs the manifest says.
     let nc = campaign.controllers.len();
     for s in &shards {
         let path = s.dir.join("runs.parquet");
+        let recorded = s.manifest.sha256.get("runs.parquet");
+        let sha = sha256_file(&path).map_err(|e| bad(&s.dir, format!("its runs.parquet cannot be read ({e})")))?;
+        if recorded != Some(&sha) {
+            return Err(bad(
+                &s.dir,
+                format!(
+                    "its runs.parquet is not the one its manifest.json recorded (SHA-256 {sha}, recorded {}): it was changed or replaced after the run",
+                    recorded.map_or("none", String::as_str)
+                ),
+            ));
+        }
         let (lo, hi) = (s.lo(), s.hi());
         let rows = ((hi - lo) as usize) * nc;
         let run_at = |i: usize| -> Option<u64> { first_run(&read_rows(&path, i, 1).ok()?) };
@@ -124,7 +137,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, opts: MergeOptions) -> R
         }
     }
     let dir = OutputDir::prepare(out, force)?;
-    let mut writer = RunsWriter::create(&dir, "runs.parquet")?.discard_on_drop();
+    let schema = runs_frame(&[])
+        .map(|df| df.schema().as_ref().clone())
+        .map_err(|source| crate::output::OutputError::Parquet { path: dir.path().join("runs.parquet"), source })?;
+    let mut writer = RunsWriter::create_with_schema(&dir, "runs.parquet", schema, &hash)?.discard_on_drop();
     for s in &shards {
         let path = s.dir.join("runs.parquet");
         let mut start = s.lo();
@@ -135,13 +151,30 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, opts: MergeOptions) -> R
             if df.height() != (end - start) as usize * nc || first_run(&df) != Some(start) {
                 return Err(bad(&s.dir, format!("runs.parquet does not hold runs {start}..{end} in order")));
             }
-            writer.write_frame(df)?;
+            writer.append_frame(df, start..end)?;
             start = end;
         }
     }
+    let merged_from: Vec<String> = shards.iter().map(|s| s.dir.display().to_string()).collect();
+    let mut again: Vec<String> = vec!["prox-mc".into(), "merge".into()];
+    again.extend(dirs.iter().map(|d| d.display().to_string()));
+    again.extend(["--out".into(), out.display().to_string(), "--force".into()]);
+    again.extend(opts.hive.then(|| "--hive".to_string()));
+    again.extend(opts.no_plots.then(|| "--no-plots".to_string()));
+    let in_progress = InProgressManifest {
+        manifest_version: MANIFEST_VERSION,
+        state: State::InProgress,
+        prox_mc_version: env!("CARGO_PKG_VERSION").into(),
+        campaign_hash: hash.clone(),
+        campaign_file: format!("merged from {}", merged_from.join(", ")),
+        shard: None,
+        run_range: [0, campaign.runs],
+        complete_runs: vec![[0, campaign.runs]],
+        resume: again.iter().map(|a| shell_quote(a)).collect::<Vec<_>>().join(" "),
+    };
     let finishing = Finishing {
         campaign_file: None,
-        merged_from: Some(shards.iter().map(|s| s.dir.display().to_string()).collect()),
+        merged_from: Some(merged_from),
         shard: None,
         resumed_runs: None,
         started_utc: None,
@@ -150,8 +183,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, opts: MergeOptions) -> R
         cpu_to_wall_speedup: None,
         hive: opts.hive,
         no_plots: opts.no_plots,
+        in_progress,
+        stop: None,
     };
-    let hash = loaded.hash();
     let (summary, verdicts, counts) =
         finish_campaign(&loaded, &hash, dir.clone(), writer, 0..loaded.campaign.runs, &finishing, t0)?;
     let wall_s = t0.elapsed().as_secs_f64();

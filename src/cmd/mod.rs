@@ -13,11 +13,12 @@ pub mod schema;
 pub mod sim;
 pub mod tune;
 
-use crate::output::{OutputDir, OutputError};
+use crate::output::{OutputDir, OutputError, sha256_file};
 use crate::plots::Drawn;
 use crate::report::pages::Ran;
 use indicatif::{ProgressBar, ProgressStyle};
 use polars::prelude::{DataFrame, PolarsResult};
+use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -93,6 +94,27 @@ impl Outputs {
         self.written("manifest.json");
         let json = serde_json::to_string_pretty(&build(self.files.clone())).expect("a manifest serialises");
         self.dir.write_text("manifest.json", &json).map(drop)
+    }
+
+    /// Remove the files prox-mc writes that this command did not write (left by an
+    /// earlier one under `--force`), keeping manifest.json, which the command writes last.
+    pub fn remove_stale(&self) -> Result<(), OutputError> {
+        let mut keep: Vec<&str> = self.files.iter().map(String::as_str).collect();
+        keep.push("manifest.json");
+        self.dir.remove_stale(&keep)
+    }
+
+    /// The SHA-256 of every regular file written so far (not the Hive directory).
+    pub fn checksums(&self) -> Result<BTreeMap<String, String>, OutputError> {
+        self.files
+            .iter()
+            .filter(|f| *f != crate::output::HIVE_DIR && *f != "manifest.json")
+            .map(|f| {
+                let path = self.dir.path().join(f);
+                let sha = sha256_file(&path).map_err(|source| OutputError::Io { path, source })?;
+                Ok((f.clone(), sha))
+            })
+            .collect()
     }
 
     /// The command is done: remove the files prox-mc writes that this command did not

@@ -23,23 +23,44 @@ pub struct ReplayOutcome {
     pub out_dir: PathBuf,
 }
 
+/// The command-line choices of `prox-mc replay`.
+#[derive(Debug, Clone, Default)]
+pub struct ReplayOptions {
+    /// the run to re-fly
+    pub run: u64,
+    /// the campaign's runs, if it was flown with `--runs`
+    pub runs: Option<u64>,
+    /// only this controller
+    pub controller: Option<ControllerKind>,
+    pub seed: Option<u64>,
+    pub out: Option<PathBuf>,
+    pub force: bool,
+}
+
 /// Validate, draw run `run`, fly it with `controller` (default: every listed controller)
 /// and write its runs.parquet and trace.parquet to `out` (default
-/// `results/<name>/replay-<run>/`).
-pub fn replay(
-    file: &Path,
-    run: u64,
-    controller: Option<ControllerKind>,
-    seed: Option<u64>,
-    out: Option<&Path>,
-    force: bool,
-) -> Result<ReplayOutcome, Error> {
+/// `results/<name>/replay-<run>/`). A run beyond the campaign's runs is refused: a
+/// campaign flown with `--runs N` is replayed with the same `--runs`.
+pub fn replay(file: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome, Error> {
     let mut loaded = config::load_file(file)?;
-    loaded.override_with(None, seed)?;
+    loaded.override_with(opts.runs, opts.seed)?;
     let campaign = loaded.campaign;
-    // A run's draws do not depend on the campaign's `runs`: any run of a campaign flown
-    // with `--runs` can be replayed.
-    let specs: Vec<ControllerSpec> = match controller {
+    let run = opts.run;
+    if run >= campaign.runs {
+        let given = if opts.runs.is_some() { "--runs" } else { "the file's runs" };
+        return Err(Error::refused(
+            "--run",
+            run,
+            format!(
+                "the campaign has {} runs ({given}), 0 to {}; a campaign flown with --runs N is replayed with the same --runs",
+                campaign.runs,
+                campaign.runs - 1
+            ),
+        ));
+    }
+    // A run's draws do not depend on the campaign's `runs`, so the run is the same run of
+    // any campaign of this file that has it.
+    let specs: Vec<ControllerSpec> = match opts.controller {
         None => campaign.controllers.clone(),
         Some(kind) => {
             let found: Vec<ControllerSpec> =
@@ -55,9 +76,8 @@ pub fn replay(
             found
         }
     };
-    let out_dir =
-        out.map(Path::to_path_buf).unwrap_or_else(|| super::default_out(&campaign.name).join(format!("replay-{run}")));
-    let mut outputs = Outputs::prepare(&out_dir, force)?;
+    let out_dir = opts.out.clone().unwrap_or_else(|| super::default_out(&campaign.name).join(format!("replay-{run}")));
+    let mut outputs = Outputs::prepare(&out_dir, opts.force)?;
     let (rows, trace) = fly_replay(&campaign, run, &specs);
     outputs.clear_stale()?;
     outputs.frame("runs.parquet", runs_frame(&rows))?;

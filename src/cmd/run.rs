@@ -1,14 +1,19 @@
-//! `prox-mc run`: validate the campaign, check the output directory (or pick up an
-//! interrupted campaign with `--resume`), fly chunk after chunk into durable parts of
-//! runs.parquet, then write the statistics, gates, figures, report and manifest.
+//! `prox-mc run`: validate the campaign, take the output directory's lock, check it (or
+//! pick up an interrupted campaign with `--resume`, keeping only the parts that verify),
+//! fly the missing chunks into durable parts of runs.parquet, then write the statistics,
+//! gates, figures, report and manifest.
+//!
+//! Old results are kept until new ones are flown: `--force` over a complete directory
+//! flies into the hidden parts and leaves the old outputs and their manifest.json
+//! untouched until the flight is complete; only then does `cmd::finish` mark the
+//! directory in progress and replace the outputs. A `kill -9` at any moment leaves the old
+//! complete results, or a new campaign that `--resume` continues.
 
 use super::Done;
 use super::error::{Error, exit};
 use super::finish::{Finishing, finish_campaign};
 use super::progress_bar;
-use crate::campaign::{
-    CHUNK_RUNS, Flown, Interrupted, RunOutcome, Shard, chunk_count, chunk_runs, fly_chunks, stop_flag,
-};
+use crate::campaign::{Flown, Interrupted, RunOutcome, Shard, chunk_count, chunk_runs, fly_chunks, stop_flag};
 use crate::config;
 use crate::output::manifest::{self, InProgressManifest, MANIFEST_VERSION, Manifest, ResumeState, State};
 use crate::output::{OutputDir, RunsWriter, write_durably};
@@ -34,27 +39,49 @@ pub struct RunOptions {
     pub no_plots: bool,
 }
 
-/// The command that continues an interrupted campaign with the same choices.
-fn resume_command(file: &Path, opts: &RunOptions, out: &Path) -> String {
-    let mut cmd = format!("prox-mc run {} --resume --out {}", file.display(), out.display());
+/// `arg` quoted for a POSIX shell: as it is when it holds only characters no shell
+/// treats specially, else in single quotes (a single quote inside as `'\''`).
+pub fn shell_quote(arg: &str) -> String {
+    let plain = !arg.is_empty() && arg.bytes().all(|b| b.is_ascii_alphanumeric() || b"@%+=:,./_-".contains(&b));
+    if plain { arg.to_string() } else { format!("'{}'", arg.replace('\'', r"'\''")) }
+}
+
+/// The command that continues an interrupted campaign with every choice that shaped
+/// its outputs, quoted so that it can be pasted into a POSIX shell.
+pub fn resume_command(file: &Path, opts: &RunOptions, out: &Path) -> String {
+    let mut args = vec![
+        "prox-mc".to_string(),
+        "run".into(),
+        file.display().to_string(),
+        "--resume".into(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
     if let Some(r) = opts.runs {
-        cmd += &format!(" --runs {r}");
+        args.extend(["--runs".into(), r.to_string()]);
     }
     if let Some(s) = opts.seed {
-        cmd += &format!(" --seed {s}");
+        args.extend(["--seed".into(), s.to_string()]);
     }
     if let Some(sh) = opts.shard {
-        cmd += &format!(" --shard {sh}");
+        args.extend(["--shard".into(), sh.to_string()]);
     }
-    cmd
+    if opts.hive {
+        args.push("--hive".into());
+    }
+    if opts.no_plots {
+        args.push("--no-plots".into());
+    }
+    args.iter().map(|a| shell_quote(a)).collect::<Vec<_>>().join(" ")
 }
 
 /// Validate, check the output directory, fly (or, with `--resume`, fly what is left),
 /// write runs.parquet, summary.parquet, paired.parquet, manifest.json and (with gates)
 /// thresholds.json and junit.xml. Nothing is written when the file or the options are
-/// invalid. Every chunk is committed durably as it finishes; on SIGINT or SIGTERM the
-/// chunk in flight is abandoned, the manifest says what is complete, and the command
-/// returns [`Error::Interrupted`] with the resume command.
+/// invalid, or when another prox-mc holds the directory. Every chunk is committed
+/// durably as it finishes; on SIGINT or SIGTERM the chunk in flight is abandoned, the
+/// manifest says what is complete, and the command returns [`Error::Interrupted`] with
+/// the resume command.
 pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
     let mut loaded = config::load_file(file)?;
     loaded.override_with(opts.runs, opts.seed)?;
@@ -73,15 +100,22 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
         return Err(Error::refused(
             "--shard",
             sh,
-            format!("the campaign has only {} chunks of {CHUNK_RUNS} runs, so N must be at most {}", all.end, all.end),
+            format!(
+                "the campaign has only {} chunks of {} runs, so N must be at most {}",
+                all.end, state.chunk_runs, all.end
+            ),
         ));
     }
-    let interrupted = ResumeState::path(&out_dir).exists();
+    let chunks = opts.shard.map(|s| s.chunks(all.end)).unwrap_or(all);
+    let runs = chunk_runs(&chunks, campaign.runs);
+    let expected: Vec<(u64, std::ops::Range<u64>)> =
+        chunks.clone().map(|k| (k, chunk_runs(&(k..k + 1), campaign.runs))).collect();
+    let nc = campaign.controllers.len();
     let resume_refused = |rule: String| Error::refused("--resume", out_dir.display(), rule);
-    let (dir, mut writer) = if opts.resume && interrupted {
+    let (dir, mut writer) = if opts.resume && ResumeState::path(&out_dir).exists() {
         let dir = OutputDir::existing(&out_dir)?;
         let old = ResumeState::read(dir.path()).map_err(&resume_refused)?;
-        if old != state {
+        if (&old.campaign_hash, old.shard, old.chunk_runs) != (&state.campaign_hash, state.shard, state.chunk_runs) {
             return Err(resume_refused(if old.campaign_hash != state.campaign_hash {
                 format!(
                     "the campaign changed: its hash is {} but the interrupted one's is {}; resume with the same file, --runs and --seed, or start again with --force",
@@ -89,12 +123,21 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
                 )
             } else {
                 format!(
-                    "the interrupted campaign was shard {:?} with {}-run chunks; give the same --shard",
-                    old.shard, old.chunk_runs
+                    "the interrupted campaign was shard {} with {}-run chunks; give the same --shard",
+                    old.shard.map_or("none".to_string(), |s| s.to_string()),
+                    old.chunk_runs
                 )
             }));
         }
-        let writer = RunsWriter::resume(&dir, "runs.parquet")?;
+        let (writer, rejected) = RunsWriter::resume(&dir, "runs.parquet", old, &expected, nc)?;
+        for r in rejected {
+            eprintln!(
+                "warning: part {} of runs.parquet failed verification ({}); set aside as {} and flown again",
+                r.index,
+                r.reason,
+                r.moved_to.display()
+            );
+        }
         (dir, writer)
     } else {
         if opts.resume && out_dir.join("manifest.json").exists() {
@@ -117,26 +160,19 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
         // --resume where nothing was started yet starts the campaign (a scheduler's
         // first attempt and its retries run the same command)
         let dir = OutputDir::prepare(&out_dir, opts.force)?;
-        if opts.force {
-            dir.remove_stale(&[])?; // never leave an earlier campaign's verdicts beside this one
-        }
-        let writer = RunsWriter::create(&dir, "runs.parquet")?;
-        let json = serde_json::to_string_pretty(&state).expect("JSON values serialise");
-        write_durably(&ResumeState::path(dir.path()), json.as_bytes())?;
+        let writer = RunsWriter::create(&dir, "runs.parquet", state)?;
         (dir, writer)
     };
 
     let started = chrono::Utc::now();
     let t0 = Instant::now();
-    let chunks = opts.shard.map(|s| s.chunks(all.end)).unwrap_or(all);
-    let runs = chunk_runs(&chunks, campaign.runs);
-    let done = chunk_runs(&(chunks.start..chunks.start + writer.part_count() as u64), campaign.runs);
+    let done_runs: u64 = writer.records().map(|r| r.runs[1] - r.runs[0]).sum();
     let progress = progress_bar(runs.end - runs.start, "runs", opts.quiet);
-    progress.inc(done.end - done.start);
+    progress.inc(done_runs);
     let stop = stop_flag(exit::INTERRUPTED);
     let busy_ns = AtomicU64::new(0);
     let resume = resume_command(file, opts, dir.path());
-    let in_progress = |complete: u64| InProgressManifest {
+    let in_progress = |writer: &RunsWriter| InProgressManifest {
         manifest_version: MANIFEST_VERSION,
         state: State::InProgress,
         prox_mc_version: env!("CARGO_PKG_VERSION").into(),
@@ -144,31 +180,37 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
         campaign_file: file.display().to_string(),
         shard: opts.shard,
         run_range: [runs.start, runs.end],
-        complete_runs: vec![[runs.start, complete]],
+        complete_runs: complete_ranges(writer.records().map(|r| r.runs)),
         resume: resume.clone(),
     };
-    let write_manifest = |complete: u64| {
-        let json = serde_json::to_string_pretty(&in_progress(complete)).expect("a manifest serialises");
-        dir.write_text("manifest.json", &json).map(drop)
+    // Over the complete results of an earlier campaign (--force), the in-progress record
+    // stays beside the parts until the flight is complete, and the old manifest.json
+    // keeps describing the old outputs.
+    let over_old = matches!(manifest::read(dir.path()), Ok(Some(Manifest::Complete(_))));
+    let record_path = if over_old { ".runs.parquet.parts/manifest.json" } else { "manifest.json" };
+    let write_record = |m: &InProgressManifest| {
+        let json = serde_json::to_string_pretty(m).expect("a manifest serialises");
+        write_durably(&dir.path().join(record_path), json.as_bytes())
     };
-    let mut complete = done.end;
-    write_manifest(complete)?;
-    let (flown_runs, stopped) = fly_chunks(
-        campaign,
-        chunks.start + writer.part_count() as u64..chunks.end,
-        &|n| progress.inc(n),
-        stop,
-        &busy_ns,
-        |rows| {
-            writer.write(rows)?;
-            complete += rows.len() as u64 / campaign.controllers.len() as u64;
-            write_manifest(complete)
-        },
-    )?;
+    write_record(&in_progress(&writer))?;
+    let mut flown_runs = 0;
+    let mut stopped = false;
+    for range in missing_ranges(&chunks, |k| writer.has_part(k)) {
+        let (flown, stop_early) = fly_chunks(campaign, range, &|n| progress.inc(n), stop, &busy_ns, |k, rows| {
+            writer.write(k, chunk_runs(&(k..k + 1), campaign.runs), rows)?;
+            write_record(&in_progress(&writer))
+        })?;
+        flown_runs += flown;
+        if stop_early {
+            stopped = true;
+            break;
+        }
+    }
     progress.finish_and_clear();
+    let complete: u64 = writer.records().map(|r| r.runs[1] - r.runs[0]).sum();
     if stopped || stop.load(Ordering::Relaxed) {
         return Err(Error::Interrupted(Interrupted {
-            complete_runs: complete - runs.start,
+            complete_runs: complete,
             total_runs: runs.end - runs.start,
             resume,
         }));
@@ -179,13 +221,15 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
         campaign_file: Some(file.display().to_string()),
         merged_from: None,
         shard: opts.shard,
-        resumed_runs: Some(done.end - done.start),
+        resumed_runs: Some(done_runs),
         started_utc: Some(started.to_rfc3339_opts(chrono::SecondsFormat::Millis, true)),
         wall_s,
         runs_per_s: Some(flown_runs as f64 / wall_s),
         cpu_to_wall_speedup: Some(busy_s / wall_s),
         hive: opts.hive,
         no_plots: opts.no_plots,
+        in_progress: in_progress(&writer),
+        stop: Some(stop),
     };
     let (summary, verdicts, counts) = finish_campaign(&loaded, &hash, dir.clone(), writer, runs, &finishing, t0)?;
     let flown = Flown { counts, busy_s, flown_runs };
@@ -193,7 +237,55 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
     Ok(Done { outcome, out_dir: dir.path().to_path_buf() })
 }
 
+/// The maximal runs of consecutive chunks of `chunks` that `present` says are missing.
+fn missing_ranges(chunks: &std::ops::Range<u64>, present: impl Fn(u64) -> bool) -> Vec<std::ops::Range<u64>> {
+    let mut out: Vec<std::ops::Range<u64>> = Vec::new();
+    for k in chunks.clone().filter(|&k| !present(k)) {
+        match out.last_mut() {
+            Some(r) if r.end == k => r.end = k + 1,
+            _ => out.push(k..k + 1),
+        }
+    }
+    out
+}
+
+/// Run ranges `[start, end)`, in order, merged where they touch.
+fn complete_ranges(ranges: impl Iterator<Item = [u64; 2]>) -> Vec<[u64; 2]> {
+    let mut out: Vec<[u64; 2]> = Vec::new();
+    for r in ranges {
+        match out.last_mut() {
+            Some(last) if last[1] == r[0] => last[1] = r[1],
+            _ => out.push(r),
+        }
+    }
+    out
+}
+
 /// What `prox-mc run` prints: the summary table, the gates and where the files are.
 pub fn report(d: &Done<RunOutcome>) -> String {
     crate::report::run_outcome(&d.outcome, &d.out_dir)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Oracle: a POSIX shell reads each quoted argument back as the argument itself.
+    #[test]
+    fn shell_quoting_round_trips_through_sh() {
+        let args = ["plain/path.yaml", "camp dir/rob 10.yaml", "it's", "", "$HOME `x` \"q\" \\ *", "a'b'c", "-x=1,2"];
+        for a in args {
+            let out = std::process::Command::new("sh").arg("-c").arg(format!("printf %s {}", shell_quote(a))).output();
+            let out = out.expect("sh runs");
+            assert_eq!(String::from_utf8_lossy(&out.stdout), a, "{}", shell_quote(a));
+        }
+    }
+
+    #[test]
+    fn missing_chunks_form_maximal_ranges() {
+        let present = [0u64, 1, 4, 6];
+        assert_eq!(missing_ranges(&(0..8), |k| present.contains(&k)), [2..4, 5..6, 7..8]);
+        assert_eq!(missing_ranges(&(3..5), |_| true), Vec::<std::ops::Range<u64>>::new());
+        assert_eq!(complete_ranges([[0, 256], [256, 512], [768, 1000]].into_iter()), [[0, 512], [768, 1000]]);
+    }
 }

@@ -40,9 +40,14 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<Done<TuneOutcome>, Error>
     let runs_path = out.dir().path().join("tune_runs.parquet");
     let parquet = |source| OutputError::Parquet { path: runs_path.clone(), source };
     let schema = tune_runs_schema().map_err(parquet)?;
-    let mut writer = RunsWriter::create_with_schema(out.dir(), "tune_runs.parquet", schema)?.discard_on_drop();
+    let identity = format!("tune {}", tune.name);
+    let mut writer =
+        RunsWriter::create_with_schema(out.dir(), "tune_runs.parquet", schema, &identity)?.discard_on_drop();
+    let mut items = 0;
     let searched = search(tune, &candidates, &|n| progress.inc(n), |rows| {
-        writer.write_frame(tune_runs_frame(rows).map_err(parquet)?)
+        let (start, end) = (items, items + rows.len() as u64);
+        items = end;
+        writer.append_frame(tune_runs_frame(rows).map_err(parquet)?, start..end)
     })?;
     progress.finish_and_clear();
     let wall_s = t0.elapsed().as_secs_f64();

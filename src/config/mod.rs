@@ -104,8 +104,8 @@ impl fmt::Display for FieldError {
 pub enum ConfigError {
     #[error("cannot read campaign file {path}: {source}")]
     Read { path: PathBuf, source: std::io::Error },
-    #[error("campaign file {path} is {size} bytes; the limit is {MAX_FILE_BYTES} bytes")]
-    TooLarge { path: PathBuf, size: u64 },
+    #[error("campaign file {} is too large: the limit is {MAX_FILE_BYTES} bytes{}", .path.display(), if *.regular { "" } else { " (it is not a regular file; no more than the limit and one byte were read)" })]
+    TooLarge { path: PathBuf, regular: bool },
     #[error("campaign file {path} is not valid YAML for a campaign:\n{message}")]
     Parse { path: PathBuf, message: String },
     #[error("campaign file {path} is invalid:\n{}", list(.errors))]
@@ -119,13 +119,18 @@ fn list(errors: &[FieldError]) -> String {
 }
 
 /// The text of a campaign or tune file: at most [`MAX_FILE_BYTES`], UTF-8.
+/// Whatever the file is (a regular file, a pipe, a device such as /dev/zero), at most
+/// `MAX_FILE_BYTES + 1` bytes are read, so an endless input is refused at once.
 fn read_text(path: &Path) -> Result<String, ConfigError> {
+    use std::io::Read;
     let read_err = |source| ConfigError::Read { path: path.to_path_buf(), source };
-    let size = std::fs::metadata(path).map_err(read_err)?.len();
-    if size > MAX_FILE_BYTES {
-        return Err(ConfigError::TooLarge { path: path.to_path_buf(), size });
+    let file = std::fs::File::open(path).map_err(read_err)?;
+    let regular = file.metadata().map(|m| m.is_file()).unwrap_or(false);
+    let mut bytes = Vec::new();
+    file.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(read_err)?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(ConfigError::TooLarge { path: path.to_path_buf(), regular });
     }
-    let bytes = std::fs::read(path).map_err(read_err)?;
     String::from_utf8(bytes).map_err(|e| ConfigError::Parse {
         path: path.to_path_buf(),
         message: format!("not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
@@ -170,11 +175,25 @@ pub fn parse_file(text: &str) -> Result<CampaignFile, ParseError> {
     if text.trim().is_empty() {
         return Err(ParseError::Yaml("the file is empty; a campaign needs at least name, chaser, target, disturbance, controllers, sim and bands".into()));
     }
-    let raw: RawCampaign = serde_saphyr::from_str(text).map_err(|e| {
-        let message = e.to_string();
-        ParseError::Yaml(message.strip_prefix("error: ").unwrap_or(&message).to_string())
-    })?;
+    let raw: RawCampaign = from_yaml(text).map_err(ParseError::Yaml)?;
     validate(&raw).map_err(ParseError::Invalid)
+}
+
+/// Deserialize YAML `text`; a refusal is serde-saphyr's message (line, column, snippet),
+/// led by the dotted key path of the value refused (`target.position_m: ...`).
+fn from_yaml<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, String> {
+    let mut path = String::new();
+    let value = serde_saphyr::with_deserializer_from_str(text, |d| {
+        serde_path_to_error::deserialize(d).map_err(|e| {
+            path = e.path().to_string();
+            e.into_inner()
+        })
+    });
+    value.map_err(|e| {
+        let message = e.to_string();
+        let message = message.strip_prefix("error: ").unwrap_or(&message);
+        if path.is_empty() || path == "." || path == "?" { message.to_string() } else { format!("{path}: {message}") }
+    })
 }
 
 /// Validate a resolved campaign as a manifest.json records it (`prox-mc merge`).
@@ -414,8 +433,21 @@ impl Checker {
         let bound = match (t.max, t.min) {
             (Some(max), None) => Bound::Max(self.finite(&field("max"), max)),
             (None, Some(min)) => Bound::Min(self.finite(&field("min"), min)),
-            _ => {
-                self.fail(&field("max"), (t.max, t.min), "give exactly one of max and min");
+            (Some(max), Some(min)) => {
+                let shown = format!("max: {max}, min: {min}");
+                self.errors.push(FieldError {
+                    field: field("max/min"),
+                    value: shown,
+                    rule: "give exactly one of max and min, not both (a range is two thresholds)".into(),
+                });
+                Bound::Max(f64::NAN)
+            }
+            (None, None) => {
+                self.errors.push(FieldError {
+                    field: field("max/min"),
+                    value: "neither".into(),
+                    rule: "give exactly one of max and min".into(),
+                });
                 Bound::Max(f64::NAN)
             }
         };

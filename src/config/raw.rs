@@ -513,11 +513,44 @@ where
         f.write_str(self.0)
     }
     fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<Out, A::Error> {
-        Seq::deserialize(de::value::SeqAccessDeserializer::new(seq)).map(Into::into)
+        // serde's fixed-size arrays stop reading at their length, so extra elements would
+        // be dropped silently: count what was read, and refuse anything after it.
+        let mut counted = Counted { seq, read: 0 };
+        let value = Seq::deserialize(de::value::SeqAccessDeserializer::new(&mut counted))?;
+        let wanted = counted.read;
+        let mut extra = 0;
+        while counted.seq.next_element::<de::IgnoredAny>()?.is_some() {
+            extra += 1;
+        }
+        if extra > 0 {
+            return Err(de::Error::custom(format!(
+                "this sequence has {} elements; exactly {wanted} are required",
+                wanted + extra
+            )));
+        }
+        Ok(value.into())
     }
     fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Out, A::Error> {
         let m = Map::deserialize(de::value::MapAccessDeserializer::new(map))?;
         m.try_into().map_err(de::Error::custom)
+    }
+}
+
+/// A sequence that counts the elements read from it.
+struct Counted<A> {
+    seq: A,
+    read: usize,
+}
+
+impl<'de, A: SeqAccess<'de>> SeqAccess<'de> for &mut Counted<A> {
+    type Error = A::Error;
+    fn next_element_seed<T: de::DeserializeSeed<'de>>(&mut self, seed: T) -> Result<Option<T::Value>, A::Error> {
+        let next = self.seq.next_element_seed(seed)?;
+        self.read += usize::from(next.is_some());
+        Ok(next)
+    }
+    fn size_hint(&self) -> Option<usize> {
+        self.seq.size_hint()
     }
 }
 

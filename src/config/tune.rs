@@ -164,13 +164,8 @@ pub fn load(path: &Path) -> Result<TuneFile, ConfigError> {
             message: "the file is empty; a tune file needs name, base, controller, search, gains and objective".into(),
         });
     }
-    let raw: RawTune = serde_saphyr::from_str(&text).map_err(|e| {
-        let message = e.to_string();
-        ConfigError::Parse {
-            path: path.to_path_buf(),
-            message: message.strip_prefix("error: ").unwrap_or(&message).into(),
-        }
-    })?;
+    let raw: RawTune =
+        super::from_yaml(&text).map_err(|message| ConfigError::Parse { path: path.to_path_buf(), message })?;
     let base_path = path.parent().unwrap_or(Path::new(".")).join(&raw.base);
     let base = super::load_file(&base_path)?;
     validate(raw, base_path, base).map_err(|errors| ConfigError::Invalid { path: path.to_path_buf(), errors })

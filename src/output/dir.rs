@@ -6,6 +6,7 @@ use polars::prelude::*;
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
@@ -17,16 +18,24 @@ pub enum OutputError {
         "output directory {0} holds an interrupted campaign: continue it with --resume (same file, --runs, --seed and --shard), or pass --force to start again"
     )]
     Interrupted(PathBuf),
-    #[error("another prox-mc is writing {0} (its lock is held); wait for it or choose another --out")]
-    Busy(PathBuf),
+    #[error(
+        "another prox-mc is writing {} (it holds the directory's lock: {}); wait for it to finish or choose another --out",
+        .dir.display(), .holder
+    )]
+    Busy { dir: PathBuf, holder: String },
     #[error("output path {0} exists and is not a directory")]
     NotADirectory(PathBuf),
+    #[error("output path {} is a symbolic link to {}, which does not exist; remove the link or choose another --out", .link.display(), .target.display())]
+    DanglingLink { link: PathBuf, target: PathBuf },
     #[error("cannot write {path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("cannot encode {path}: {source}")]
     Parquet { path: PathBuf, source: PolarsError },
     #[error("cannot encode {path}: {message}")]
     Encode { path: PathBuf, message: String },
+    /// a file is not what was recorded when it was written
+    #[error("{} {}", .path.display(), .why)]
+    Corrupt { path: PathBuf, why: String },
 }
 
 /// Every file name prox-mc writes into an output directory.
@@ -78,38 +87,126 @@ pub const OUTPUT_FILES: [&str; 40] = [
 /// path, as Hive partitioning has it). DuckDB, Spark and polars scan `runs/` as one table.
 pub const HIVE_DIR: &str = "runs";
 
-/// An output directory that has passed the overwrite check and exists.
+/// The holder file of a locked output directory: the PID, start time and command line of
+/// the process that holds the directory's lock, so that a refusal can name it. It is
+/// written once the lock is taken and removed when it is released; one left by a process
+/// that died is overwritten by the next holder.
+pub const LOCK_FILE: &str = ".prox-mc.lock";
+
+/// The exclusive lock of an output directory, held while it lives: a `flock` on the
+/// directory itself. Every command that writes into a directory takes it before its
+/// first change and keeps it to the end, so a second writer is refused. The kernel
+/// releases a `flock` when its process dies, however it dies, so a lock left by a dead
+/// process is free for the next command.
+#[derive(Debug)]
+pub struct DirLock {
+    _dir: fs::File,
+    holder: PathBuf,
+}
+
+impl DirLock {
+    /// Take the lock of directory `dir` (which exists), or say who holds it.
+    fn take(dir: &Path) -> Result<Self, OutputError> {
+        let io = |source| OutputError::Io { path: dir.to_path_buf(), source };
+        let handle = fs::File::open(dir).map_err(io)?;
+        let holder = dir.join(LOCK_FILE);
+        match handle.try_lock() {
+            Ok(()) => {}
+            Err(fs::TryLockError::WouldBlock) => {
+                let text = fs::read_to_string(&holder).unwrap_or_default();
+                let text = text.trim();
+                let holder =
+                    if text.is_empty() { "its holder did not say who it is".to_string() } else { text.to_string() };
+                return Err(OutputError::Busy { dir: dir.to_path_buf(), holder });
+            }
+            Err(fs::TryLockError::Error(e)) => return Err(io(e)),
+        }
+        let args: Vec<String> = std::env::args().collect();
+        let text = format!(
+            "pid {}, started {}: {}\n",
+            std::process::id(),
+            chrono::Utc::now().to_rfc3339_opts(chrono::SecondsFormat::Secs, true),
+            args.join(" ")
+        );
+        fs::write(&holder, text).map_err(|source| OutputError::Io { path: holder.clone(), source })?;
+        Ok(Self { _dir: handle, holder })
+    }
+}
+
+impl Drop for DirLock {
+    fn drop(&mut self) {
+        // Still locked here: the lock is released when the handle closes, after this.
+        let _ = fs::remove_file(&self.holder);
+    }
+}
+
+/// An output directory that has passed the overwrite check, exists, and whose lock this
+/// process holds (shared by clones and sub-directories).
 #[derive(Debug, Clone)]
 pub struct OutputDir {
     pub(super) path: PathBuf,
+    lock: Arc<DirLock>,
+}
+
+/// Whether `path` holds anything but the lock file.
+fn has_content(path: &Path) -> std::io::Result<bool> {
+    for entry in fs::read_dir(path)? {
+        if entry?.file_name() != LOCK_FILE {
+            return Ok(true);
+        }
+    }
+    Ok(false)
+}
+
+/// Refuse `path` if it is there but is no directory (a file, a dangling link).
+fn check_kind(path: &Path) -> Result<(), OutputError> {
+    match fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() && !path.exists() => {
+            Err(OutputError::DanglingLink { link: path.to_path_buf(), target: fs::read_link(path).unwrap_or_default() })
+        }
+        Ok(_) if !path.is_dir() => Err(OutputError::NotADirectory(path.to_path_buf())),
+        _ => Ok(()),
+    }
 }
 
 impl OutputDir {
-    /// Refuse a non-empty directory unless `force`; then create it.
+    /// Refuse a non-empty directory unless `force`; then create it and take its lock.
+    /// Nothing is changed before the lock is held, and nothing at all when refused (the
+    /// emptiness is checked again under the lock).
     pub fn prepare(path: &Path, force: bool) -> Result<Self, OutputError> {
         let io = |source| OutputError::Io { path: path.to_path_buf(), source };
-        if path.exists() {
-            if !path.is_dir() {
-                return Err(OutputError::NotADirectory(path.to_path_buf()));
-            }
-            let non_empty = fs::read_dir(path).map_err(io)?.next().is_some();
-            if non_empty && !force {
+        check_kind(path)?;
+        let refuse = |path: &Path| -> Result<(), OutputError> {
+            if path.is_dir() && has_content(path).map_err(io)? && !force {
                 if path.join(".runs.parquet.parts").join("state.json").exists() {
                     return Err(OutputError::Interrupted(path.to_path_buf()));
                 }
                 return Err(OutputError::NotEmpty(path.to_path_buf()));
             }
-        }
+            Ok(())
+        };
+        refuse(path)?;
         fs::create_dir_all(path).map_err(io)?;
-        Ok(Self { path: path.to_path_buf() })
+        let lock = Arc::new(DirLock::take(path)?);
+        refuse(path)?;
+        Ok(Self { path: path.to_path_buf(), lock })
     }
 
-    /// An existing directory, for `--resume` (no emptiness check).
+    /// An existing directory, for `--resume` (no emptiness check), with its lock taken.
     pub fn existing(path: &Path) -> Result<Self, OutputError> {
+        check_kind(path)?;
         if !path.is_dir() {
             return Err(OutputError::NotADirectory(path.to_path_buf()));
         }
-        Ok(Self { path: path.to_path_buf() })
+        let lock = Arc::new(DirLock::take(path)?);
+        Ok(Self { path: path.to_path_buf(), lock })
+    }
+
+    /// Sub-directory `name` (created), under the same lock.
+    pub fn sub(&self, name: impl AsRef<Path>) -> Result<Self, OutputError> {
+        let path = self.path.join(name);
+        fs::create_dir_all(&path).map_err(|source| OutputError::Io { path: path.clone(), source })?;
+        Ok(Self { path, lock: Arc::clone(&self.lock) })
     }
 
     pub fn path(&self) -> &Path {
@@ -137,9 +234,17 @@ impl OutputDir {
                 _ => {}
             }
         }
-        // The Hive-partitioned copy, if it is one (only `controller=*` directories).
+        if !written.contains(&HIVE_DIR) {
+            self.remove_stale_hive()?;
+        }
+        Ok(())
+    }
+
+    /// Remove the Hive-partitioned copy an earlier command left, if it is one (only
+    /// `controller=*` directories).
+    pub fn remove_stale_hive(&self) -> Result<(), OutputError> {
         let hive = self.path.join(HIVE_DIR);
-        if !written.contains(&HIVE_DIR) && hive.is_dir() {
+        if hive.is_dir() {
             let io = |source| OutputError::Io { path: hive.clone(), source };
             let ours = fs::read_dir(&hive).map_err(io)?.all(|e| {
                 e.is_ok_and(|e| e.path().is_dir() && e.file_name().to_string_lossy().starts_with("controller="))

@@ -2,7 +2,8 @@
 //! tune directory), and state.json of an interrupted campaign's parts. Each is one serde
 //! type, written and read by the same code.
 //!
-//! Versioning: every manifest carries [`MANIFEST_VERSION`]. Any change to a manifest's
+//! Versioning: every manifest carries [`MANIFEST_VERSION`] (2 since the part ledger and
+//! the files' SHA-256 were added; 1 had neither). Any change to a manifest's
 //! fields or their meaning increments it, and a reader accepts only the version it was
 //! built with: a directory written by another version is refused with a message that
 //! says which version wrote it and what to do, never misread. (Unknown fields are refused
@@ -16,7 +17,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The version of manifest.json this prox-mc writes and reads.
-pub const MANIFEST_VERSION: u32 = 1;
+pub const MANIFEST_VERSION: u32 = 2;
 
 /// Where a campaign directory stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -101,6 +102,9 @@ pub struct CompleteManifest {
     pub gates_passed: bool,
     /// every file written, manifest.json last
     pub files: Vec<String>,
+    /// SHA-256 of every file of `files` but the Hive directory and manifest.json itself,
+    /// as 64 hex digits: what `merge` checks a shard's runs.parquet against
+    pub sha256: BTreeMap<String, String>,
 }
 
 /// A campaign directory's manifest.json, either state.
@@ -208,6 +212,23 @@ pub struct ResumeState {
     pub campaign_hash: String,
     pub shard: Option<Shard>,
     pub chunk_runs: u64,
+    /// every committed part, by chunk index
+    pub parts: Vec<PartRecord>,
+}
+
+/// One committed part of runs.parquet: what it holds and the SHA-256 of its file, recorded
+/// when it was committed. The part file itself carries the campaign hash and the run
+/// range in its Parquet key-value metadata.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PartRecord {
+    /// the chunk index
+    pub index: u64,
+    /// the runs it holds, `[start, end)`
+    pub runs: [u64; 2],
+    pub rows: u64,
+    /// SHA-256 of the part file, 64 hex digits
+    pub sha256: String,
 }
 
 impl ResumeState {
@@ -219,6 +240,7 @@ impl ResumeState {
             campaign_hash: campaign_hash.into(),
             shard,
             chunk_runs: crate::campaign::CHUNK_RUNS,
+            parts: Vec::new(),
         }
     }
 

@@ -13,7 +13,9 @@ mod spool;
 pub mod tune;
 
 pub use columns::ParquetColumns;
-pub use dir::{HIVE_DIR, OUTPUT_FILES, OutputDir, OutputError, sync_dir, write_durably};
+pub use dir::{HIVE_DIR, LOCK_FILE, OUTPUT_FILES, OutputDir, OutputError, sync_dir, write_durably};
 pub use frames::{ESTIMATE_NAMES, runs_frame, trace_frame};
-pub use parts::{PARTS_PER_ROW_GROUP, RunsWriter, first_run, read_rows, row_count, write_hive_part};
+pub use parts::{
+    PARTS_PER_ROW_GROUP, Rejected, RunsWriter, first_run, read_rows, row_count, sha256_file, write_hive_part,
+};
 pub use spool::Spool;

@@ -1,12 +1,16 @@
 //! runs.parquet written as durable part files, chunk by chunk, and assembled at the end;
 //! the Hive-partitioned copy; reading rows back.
 
-use super::dir::{HIVE_DIR, OutputDir, OutputError, sync_dir};
+use super::dir::{HIVE_DIR, OutputDir, OutputError, sync_dir, write_durably};
 use super::frames::runs_frame;
+use super::manifest::{PartRecord, ResumeState};
 use crate::campaign::RunRow;
+use polars::io::parquet::write::KeyValueMetadata;
 use polars::io::parquet::write::{RowGroupIterColumns, StatisticsOptions, get_encodings};
 use polars::prelude::*;
 use polars_parquet::write::FallibleStreamingIterator;
+use polars_parquet::write::KeyValue;
+use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -16,108 +20,173 @@ use std::path::{Path, PathBuf};
 pub const PARTS_PER_ROW_GROUP: usize = 64;
 
 /// runs.parquet, written as runs finish with memory that does not grow with the number of
-/// runs, and durable chunk by chunk.
+/// runs, durable chunk by chunk, and assembled only from parts that prove what they hold.
 ///
 /// Each chunk of rows is written at once to its own small part file in a hidden
-/// directory next to the target (`.<name>.parts/part-NNNNNN.parquet`), atomically: a
-/// temporary file, fsync, rename, then fsync of the directory. So a part that exists is
-/// complete, a crash loses at most the chunk in flight, and [`RunsWriter::resume`] picks
-/// up the parts an interrupted campaign left. The flight holds one chunk whatever the
-/// number of runs.
+/// directory next to the target (`.<name>.parts/part-NNNNNN.parquet`, N the chunk index),
+/// atomically: a temporary file, fsync, rename, then fsync of the directory. The part
+/// carries in its Parquet key-value metadata the campaign hash and the run range it holds,
+/// and its SHA-256 is recorded in the writer's ledger when it is committed (for `run`,
+/// durably in `state.json` beside the parts: [`PartRecord`]). So a part that exists is
+/// complete, a crash loses at most the chunk in flight, and [`RunsWriter::resume`] keeps
+/// only the parts an interrupted campaign left that verify: their checksum, campaign
+/// hash, run range and rows are what was recorded and expected. A part that fails is set
+/// aside (moved to `.<name>.rejected/`, never deleted) and flown again. The flight holds
+/// one chunk whatever the number of runs.
 ///
-/// [`RunsWriter::finish`] then assembles runs.parquet from the parts,
-/// [`PARTS_PER_ROW_GROUP`] parts per row group, one column at a time: for each column it
-/// reads that column from each part of the group, encodes and compresses it and writes
-/// the column chunk before reading the next. (polars' own batched writer keeps about 3 kB
-/// of page and chunk metadata per column chunk until the footer, so a row group per chunk
-/// of runs would grow by ~0.24 MB per chunk: 23 MB at 100,000 runs.) The file is built
-/// under a hidden temporary name and renamed into place; a campaign that stops early
-/// leaves no partial runs.parquet. The parts stay until [`RunsWriter::remove_parts`],
-/// which a command calls once every output is written; a failed or interrupted command
-/// leaves them for `--resume`.
+/// [`RunsWriter::finish`] verifies every part's checksum again, then assembles
+/// runs.parquet from the parts, [`PARTS_PER_ROW_GROUP`] parts per row group, one column
+/// at a time: for each column it reads that column from each part of the group, encodes
+/// and compresses it and writes the column chunk before reading the next. (polars' own
+/// batched writer keeps about 3 kB of page and chunk metadata per column chunk until the
+/// footer, so a row group per chunk of runs would grow by ~0.24 MB per chunk: 23 MB at
+/// 100,000 runs.) The file is built under a hidden temporary name and renamed into place;
+/// a campaign that stops early leaves no partial runs.parquet. The parts stay until
+/// [`RunsWriter::remove_parts`], which a command calls once every output is written; a
+/// failed or interrupted command leaves them for `--resume`.
 pub struct RunsWriter {
     parts_dir: PathBuf,
-    /// held open with an exclusive lock while the writer lives: a second prox-mc writing
-    /// the same directory is refused
-    _lock: Option<fs::File>,
     /// remove the parts when dropped (outputs that cannot be resumed: tune, merge)
     discard_on_drop: bool,
-    /// rows of each part, in order
-    parts: Vec<usize>,
+    /// the campaign hash every part carries
+    identity: String,
+    /// the committed parts, by chunk index
+    parts: BTreeMap<u64, PartRecord>,
+    /// the record kept durably in `state.json` (`run`), with `parts` in it
+    state: Option<ResumeState>,
     parts_per_row_group: usize,
     schema: Schema,
     tmp: PathBuf,
     target: PathBuf,
 }
 
-impl RunsWriter {
-    /// A runs.parquet writer: rows by [`runs_frame`].
-    pub fn create(dir: &OutputDir, name: &str) -> Result<Self, OutputError> {
-        Self::create_with_schema(dir, name, runs_schema(dir, name)?)
-    }
+/// A part that [`RunsWriter::resume`] set aside, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rejected {
+    /// the part's chunk index
+    pub index: u64,
+    /// where it was moved
+    pub moved_to: PathBuf,
+    /// the check it failed
+    pub reason: String,
+}
 
-    /// A writer of frames with `schema`, fed by [`RunsWriter::write_frame`]. Any parts
-    /// left by an earlier command are discarded.
-    pub fn create_with_schema(dir: &OutputDir, name: &str, schema: Schema) -> Result<Self, OutputError> {
-        let mut writer = Self::new(dir, name, schema);
-        let parts_dir = writer.parts_dir.clone();
-        let io = |source| OutputError::Io { path: parts_dir.clone(), source };
-        if writer.parts_dir.exists() {
-            fs::remove_dir_all(&writer.parts_dir).map_err(io)?;
-        }
-        fs::create_dir(&writer.parts_dir).map_err(io)?;
-        sync_dir(&dir.path).map_err(io)?;
-        writer.lock()?;
+/// Parquet key-value keys of a part file.
+const KEY_HASH: &str = "prox_mc.campaign_hash";
+const KEY_RUNS: &str = "prox_mc.runs";
+
+impl RunsWriter {
+    /// A runs.parquet writer for a campaign, its ledger kept durably in `state` (written
+    /// now to `state.json`). Any parts left by an earlier command are discarded.
+    pub fn create(dir: &OutputDir, name: &str, state: ResumeState) -> Result<Self, OutputError> {
+        let schema = runs_schema(dir, name)?;
+        let mut writer = Self::new(dir, name, schema, &state.campaign_hash);
+        writer.fresh(dir)?;
+        writer.state = Some(state);
+        writer.save_state()?;
         Ok(writer)
     }
 
-    /// A runs.parquet writer that keeps the complete parts an interrupted command left:
-    /// parts 0, 1, .. up to the first missing one (a later part, or a temporary file,
-    /// is deleted). Returns the writer; [`RunsWriter::part_count`] says how many parts it
-    /// kept.
-    pub fn resume(dir: &OutputDir, name: &str) -> Result<Self, OutputError> {
-        let mut writer = Self::new(dir, name, runs_schema(dir, name)?);
+    /// A writer of frames with `schema` whose parts carry `identity`, fed by
+    /// [`RunsWriter::append_frame`]; its ledger is in memory only (a command that cannot
+    /// be resumed). Any parts left by an earlier command are discarded.
+    pub fn create_with_schema(
+        dir: &OutputDir,
+        name: &str,
+        schema: Schema,
+        identity: &str,
+    ) -> Result<Self, OutputError> {
+        let mut writer = Self::new(dir, name, schema, identity);
+        writer.fresh(dir)?;
+        Ok(writer)
+    }
+
+    fn fresh(&mut self, dir: &OutputDir) -> Result<(), OutputError> {
+        let parts_dir = self.parts_dir.clone();
+        let io = |source| OutputError::Io { path: parts_dir.clone(), source };
+        if self.parts_dir.exists() {
+            fs::remove_dir_all(&self.parts_dir).map_err(io)?;
+        }
+        fs::create_dir(&self.parts_dir).map_err(io)?;
+        sync_dir(&dir.path).map_err(io)
+    }
+
+    /// A runs.parquet writer that keeps the parts an interrupted campaign left, each
+    /// verified against `state` (read from `state.json` and checked by the caller) and
+    /// against `expected`, the chunk indices and run ranges of the campaign (or shard),
+    /// with `controllers` rows per run. A part is kept when its file's SHA-256 is the one
+    /// recorded when it was committed, its metadata names the campaign hash and its run
+    /// range, and it holds exactly the rows of those runs in order; any other part file
+    /// (corrupted, swapped, from another campaign, or never recorded) is set aside and
+    /// reported. Temporary files are deleted.
+    pub fn resume(
+        dir: &OutputDir,
+        name: &str,
+        state: ResumeState,
+        expected: &[(u64, std::ops::Range<u64>)],
+        controllers: usize,
+    ) -> Result<(Self, Vec<Rejected>), OutputError> {
+        let mut writer = Self::new(dir, name, runs_schema(dir, name)?, &state.campaign_hash);
         let parts_dir = writer.parts_dir.clone();
         let io = |source| OutputError::Io { path: parts_dir.clone(), source };
         if !writer.parts_dir.is_dir() {
             fs::create_dir(&writer.parts_dir).map_err(io)?;
         }
-        writer.lock()?;
-        loop {
-            let path = writer.part(writer.parts.len());
-            if !path.exists() {
-                break;
+        let recorded: BTreeMap<u64, PartRecord> = state.parts.iter().map(|p| (p.index, p.clone())).collect();
+        let mut rejected = Vec::new();
+        let mut entries: Vec<PathBuf> = fs::read_dir(&writer.parts_dir)
+            .map_err(io)?
+            .map(|e| e.map(|e| e.path()))
+            .collect::<Result<_, _>>()
+            .map_err(io)?;
+        entries.sort();
+        for path in entries {
+            let file = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            if file == "state.json" {
+                continue;
             }
-            let rows = ParquetReader::new(fs::File::open(&path).map_err(io)?)
-                .num_rows()
-                .map_err(|source| OutputError::Parquet { path: path.clone(), source })?;
-            writer.parts.push(rows);
-        }
-        for entry in fs::read_dir(&writer.parts_dir).map_err(io)? {
-            let path = entry.map_err(io)?.path();
-            let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            let kept =
-                (0..writer.parts.len()).any(|k| writer.part(k) == path) || KEEP_IN_PARTS.contains(&name.as_str());
-            if !kept {
+            let Some(index) = part_index(&file) else {
+                // a temporary file of a crash, or a lock file of an older prox-mc
                 fs::remove_file(&path).map_err(io)?;
+                continue;
+            };
+            let want = expected.iter().find(|(k, _)| *k == index).map(|(_, r)| r.clone());
+            let verdict = match (want, recorded.get(&index)) {
+                (None, _) => Err(format!("chunk {index} is not one of this campaign's")),
+                (Some(_), None) => Err("it was never recorded as committed (a crash before its record)".to_string()),
+                (Some(runs), Some(record)) => verify_part(&path, record, &state.campaign_hash, &runs, controllers),
+            };
+            match verdict {
+                Ok(record) => {
+                    writer.parts.insert(index, record);
+                }
+                Err(reason) => {
+                    let moved_to = writer.set_aside(&path, &file)?;
+                    rejected.push(Rejected { index, moved_to, reason });
+                }
             }
         }
-        Ok(writer)
+        let mut state = state;
+        state.parts = writer.parts.values().cloned().collect();
+        writer.state = Some(state);
+        writer.save_state()?;
+        Ok((writer, rejected))
     }
 
-    /// Take the exclusive lock of the parts directory, or refuse.
-    fn lock(&mut self) -> Result<(), OutputError> {
-        let path = self.parts_dir.join("lock");
-        let io = |source| OutputError::Io { path: path.clone(), source };
-        let file = fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(io)?;
-        match file.try_lock() {
-            Ok(()) => {
-                self._lock = Some(file);
-                Ok(())
-            }
-            Err(fs::TryLockError::WouldBlock) => Err(OutputError::Busy(self.parts_dir.clone())),
-            Err(fs::TryLockError::Error(e)) => Err(io(e)),
+    /// Move a part that failed verification out of the parts directory, keeping it.
+    fn set_aside(&self, path: &Path, file: &str) -> Result<PathBuf, OutputError> {
+        let aside = self.parts_dir.with_extension("rejected");
+        let io = |source| OutputError::Io { path: aside.clone(), source };
+        fs::create_dir_all(&aside).map_err(io)?;
+        let mut target = aside.join(file);
+        let mut n = 1;
+        while target.exists() {
+            target = aside.join(format!("{file}.{n}"));
+            n += 1;
         }
+        fs::rename(path, &target).map_err(io)?;
+        sync_dir(&aside).and_then(|()| sync_dir(&self.parts_dir)).map_err(io)?;
+        Ok(target)
     }
 
     /// Remove the parts when the writer is dropped without `remove_parts` (a command
@@ -127,12 +196,13 @@ impl RunsWriter {
         self
     }
 
-    fn new(dir: &OutputDir, name: &str, schema: Schema) -> Self {
+    fn new(dir: &OutputDir, name: &str, schema: Schema, identity: &str) -> Self {
         Self {
-            _lock: None,
             discard_on_drop: false,
             parts_dir: dir.path.join(format!(".{name}.parts")),
-            parts: Vec::new(),
+            identity: identity.to_string(),
+            parts: BTreeMap::new(),
+            state: None,
             parts_per_row_group: PARTS_PER_ROW_GROUP,
             schema,
             tmp: dir.path.join(format!(".{name}.tmp")),
@@ -146,47 +216,79 @@ impl RunsWriter {
         self
     }
 
-    /// Number of complete parts.
+    /// Number of committed parts.
     pub fn part_count(&self) -> usize {
         self.parts.len()
     }
 
-    /// The complete parts, in order.
-    pub fn part_paths(&self) -> Vec<PathBuf> {
-        (0..self.parts.len()).map(|k| self.part(k)).collect()
+    /// Whether chunk `index` is committed.
+    pub fn has_part(&self, index: u64) -> bool {
+        self.parts.contains_key(&index)
     }
 
-    fn part(&self, k: usize) -> PathBuf {
+    /// The committed parts' records, by chunk index.
+    pub fn records(&self) -> impl Iterator<Item = &PartRecord> {
+        self.parts.values()
+    }
+
+    /// The committed parts, by chunk index.
+    pub fn part_paths(&self) -> Vec<PathBuf> {
+        self.parts.keys().map(|&k| self.part(k)).collect()
+    }
+
+    fn part(&self, k: u64) -> PathBuf {
         self.parts_dir.join(format!("part-{k:06}.parquet"))
     }
 
-    /// Write one chunk of rows as the next part.
-    pub fn write(&mut self, rows: &[RunRow]) -> Result<(), OutputError> {
+    /// Write chunk `index` (runs `runs`) as its part.
+    pub fn write(&mut self, index: u64, runs: std::ops::Range<u64>, rows: &[RunRow]) -> Result<(), OutputError> {
         let parquet = |source| OutputError::Parquet { path: self.target.clone(), source };
-        self.write_frame(runs_frame(rows).map_err(parquet)?)
+        self.write_part(index, runs, runs_frame(rows).map_err(parquet)?)
     }
 
-    /// Write one chunk, a frame with the writer's schema, as the next part: durably
-    /// (temporary file, fsync, rename, directory fsync).
-    pub fn write_frame(&mut self, mut df: DataFrame) -> Result<(), OutputError> {
+    /// Write a frame with the writer's schema as the next part; `runs` is what it holds
+    /// (runs, or work-list items).
+    pub fn append_frame(&mut self, df: DataFrame, runs: std::ops::Range<u64>) -> Result<(), OutputError> {
+        let index = self.parts.keys().next_back().map_or(0, |k| k + 1);
+        self.write_part(index, runs, df)
+    }
+
+    /// Write part `index` durably (temporary file, fsync, rename, directory fsync), with
+    /// its identity in the metadata, and record its checksum in the ledger.
+    fn write_part(&mut self, index: u64, runs: std::ops::Range<u64>, mut df: DataFrame) -> Result<(), OutputError> {
         if df.height() == 0 {
             return Ok(());
         }
         debug_assert_eq!(df.schema().as_ref(), &self.schema);
-        let path = self.part(self.parts.len());
+        let path = self.part(index);
         let tmp = self.parts_dir.join(".part.tmp");
-        let rows = df.height();
+        let rows = df.height() as u64;
         let io = |source| OutputError::Io { path: path.clone(), source };
         let mut file = fs::File::create(&tmp).map_err(io)?;
+        let metadata = KeyValueMetadata::Static(vec![
+            KeyValue { key: KEY_HASH.into(), value: Some(self.identity.clone()) },
+            KeyValue { key: KEY_RUNS.into(), value: Some(format!("{}..{}", runs.start, runs.end)) },
+        ]);
         ParquetWriter::new(&mut file)
             .with_compression(ParquetCompression::Zstd(None))
+            .with_key_value_metadata(Some(metadata))
             .finish(&mut df)
             .map_err(|source| OutputError::Parquet { path: path.clone(), source })?;
         file.sync_all().map_err(io)?;
+        drop(file);
+        let sha256 = sha256_file(&tmp).map_err(io)?;
         fs::rename(&tmp, &path).map_err(io)?;
         sync_dir(&self.parts_dir).map_err(io)?;
-        self.parts.push(rows);
-        Ok(())
+        self.parts.insert(index, PartRecord { index, runs: [runs.start, runs.end], rows, sha256 });
+        self.save_state()
+    }
+
+    /// Write the ledger to `state.json` durably (a writer that has one).
+    fn save_state(&mut self) -> Result<(), OutputError> {
+        let Some(state) = &mut self.state else { return Ok(()) };
+        state.parts = self.parts.values().cloned().collect();
+        let json = serde_json::to_string_pretty(state).expect("a record serialises");
+        write_durably(&self.parts_dir.join("state.json"), json.as_bytes())
     }
 
     /// Remove the parts, once every output of the command is written.
@@ -194,8 +296,36 @@ impl RunsWriter {
         fs::remove_dir_all(&self.parts_dir).map_err(|source| OutputError::Io { path: self.parts_dir.clone(), source })
     }
 
-    /// Assemble runs.parquet from the parts, fsync and rename it into place.
+    /// Check every committed part's file against the checksum recorded when it was
+    /// committed; the first that differs is named.
+    pub fn verify(&self) -> Result<(), OutputError> {
+        for record in self.parts.values() {
+            let path = self.part(record.index);
+            let sha = sha256_file(&path).map_err(|source| OutputError::Io { path: path.clone(), source })?;
+            if sha != record.sha256 {
+                return Err(OutputError::Corrupt {
+                    path,
+                    why: format!(
+                        "its SHA-256 {sha} is not the {} recorded when it was committed; `--resume` sets it aside and flies it again",
+                        record.sha256
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Assemble runs.parquet from the parts (consecutive chunks with no gap, each verified
+    /// first), fsync and rename it into place.
     pub fn finish(&self) -> Result<PathBuf, OutputError> {
+        let first = self.parts.keys().next().copied().unwrap_or(0);
+        if let Some((k, _)) = self.parts.keys().enumerate().find(|(i, k)| first + *i as u64 != **k) {
+            return Err(OutputError::Corrupt {
+                path: self.part(first + k as u64),
+                why: "is missing: the parts to assemble have a gap".into(),
+            });
+        }
+        self.verify()?;
         let io = |source| OutputError::Io { path: self.target.clone(), source };
         let parquet = |source| OutputError::Parquet { path: self.target.clone(), source };
         let file = fs::File::create(&self.tmp).map_err(io)?;
@@ -214,11 +344,10 @@ impl RunsWriter {
             data_page_size: None,
         };
         let names: Vec<PlSmallStr> = schema.iter_names().cloned().collect();
-        let mut first = 0;
-        for group in self.parts.chunks(self.parts_per_row_group) {
-            let parts: Vec<PathBuf> = (first..first + group.len()).map(|k| self.part(k)).collect();
-            first += group.len();
-            let rows: usize = group.iter().sum();
+        let records: Vec<&PartRecord> = self.parts.values().collect();
+        for group in records.chunks(self.parts_per_row_group) {
+            let parts: Vec<PathBuf> = group.iter().map(|r| self.part(r.index)).collect();
+            let rows: usize = group.iter().map(|r| r.rows as usize).sum();
             let columns = names.clone().into_iter().zip(fields.clone()).zip(encodings.clone()).map(
                 move |((name, field), encoding)| -> PolarsResult<_> {
                     let array = read_column(&parts, &name, rows)?;
@@ -274,8 +403,83 @@ impl Drop for RunsWriter {
     }
 }
 
-/// Files of a parts directory that are not parts and that `RunsWriter::resume` keeps.
-const KEEP_IN_PARTS: [&str; 2] = ["state.json", "lock"];
+/// The chunk index of a part file name `part-NNNNNN.parquet`.
+fn part_index(file: &str) -> Option<u64> {
+    file.strip_prefix("part-")?.strip_suffix(".parquet")?.parse().ok()
+}
+
+/// The SHA-256 of a file, as 64 lower-case hex digits.
+pub fn sha256_file(path: &Path) -> std::io::Result<String> {
+    use sha2::Digest;
+    use std::io::Read;
+    let mut file = fs::File::open(path)?;
+    let mut hasher = sha2::Sha256::new();
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        let n = file.read(&mut buf)?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buf[..n]);
+    }
+    Ok(hasher.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// Verify part file `path` against its `record`, the campaign `hash` and the `runs` it
+/// must hold (`controllers` rows per run, in run order): the record, with the rows
+/// counted, or the check it fails.
+fn verify_part(
+    path: &Path,
+    record: &PartRecord,
+    hash: &str,
+    runs: &std::ops::Range<u64>,
+    controllers: usize,
+) -> Result<PartRecord, String> {
+    let sha = sha256_file(path).map_err(|e| format!("it cannot be read ({e})"))?;
+    if sha != record.sha256 {
+        return Err(format!(
+            "its SHA-256 is not the one recorded when it was committed ({sha}, recorded {})",
+            record.sha256
+        ));
+    }
+    if record.runs != [runs.start, runs.end] {
+        return Err(format!(
+            "it was recorded as runs {}..{}, but chunk {} holds runs {}..{}",
+            record.runs[0], record.runs[1], record.index, runs.start, runs.end
+        ));
+    }
+    let open = || fs::File::open(path).map_err(|e| format!("it cannot be read ({e})"));
+    let mut reader = ParquetReader::new(open()?);
+    let metadata = reader.get_metadata().map_err(|e| format!("it is not Parquet ({e})"))?;
+    let kv: Vec<(String, String)> = metadata
+        .key_value_metadata()
+        .iter()
+        .flatten()
+        .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
+        .collect();
+    let get = |key: &str| kv.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str());
+    if get(KEY_HASH) != Some(hash) {
+        return Err(format!("its metadata names campaign hash {:?}, not this campaign's {hash}", get(KEY_HASH)));
+    }
+    let want = format!("{}..{}", runs.start, runs.end);
+    if get(KEY_RUNS) != Some(want.as_str()) {
+        return Err(format!("its metadata names runs {:?}, not {want}", get(KEY_RUNS)));
+    }
+    let df = ParquetReader::new(open()?)
+        .with_columns(Some(vec!["run".into()]))
+        .finish()
+        .map_err(|e| format!("its rows cannot be read ({e})"))?;
+    let got: Vec<Option<u64>> = df
+        .column("run")
+        .and_then(|c| Ok(c.u64()?.iter().collect()))
+        .map_err(|e| format!("its run column cannot be read ({e})"))?;
+    let ok = got.len() as u64 == (runs.end - runs.start) * controllers as u64
+        && got.iter().enumerate().all(|(i, r)| *r == Some(runs.start + (i / controllers) as u64));
+    if !ok {
+        return Err(format!("it does not hold runs {want} in order, {controllers} rows each"));
+    }
+    Ok(PartRecord { rows: got.len() as u64, ..record.clone() })
+}
 
 /// Write part `k` (a runs.parquet part file) into the Hive-partitioned copy under `dir`.
 pub fn write_hive_part(dir: &OutputDir, part: &Path, k: usize) -> Result<(), OutputError> {
@@ -293,8 +497,7 @@ pub fn write_hive_part(dir: &OutputDir, part: &Path, k: usize) -> Result<(), Out
     for name in names {
         let mask = df.column("controller").and_then(|c| Ok(c.str()?.equal(name.as_str()))).map_err(parquet)?;
         let rows = df.filter(&mask).and_then(|d| d.drop("controller")).map_err(parquet)?;
-        let sub = OutputDir { path: dir.path.join(HIVE_DIR).join(format!("controller={name}")) };
-        fs::create_dir_all(&sub.path).map_err(|source| OutputError::Io { path: sub.path.clone(), source })?;
+        let sub = dir.sub(Path::new(HIVE_DIR).join(format!("controller={name}")))?;
         sub.write_frame(&format!("part-{k:06}.parquet"), Ok(rows))?;
     }
     Ok(())
@@ -350,19 +553,25 @@ mod tests {
         .collect()
     }
 
+    fn state() -> ResumeState {
+        ResumeState::new("0123456789abcdef0123456789abcdef", None)
+    }
+
     /// Oracle: runs.parquet assembled from parts, several row groups, equals the frame of
-    /// all rows at once, with the row groups the grouping implies; nothing else is left.
+    /// all rows at once, with the row groups the grouping implies; nothing else is left
+    /// once the command ends.
     #[test]
     fn assembled_runs_parquet_equals_the_whole_frame_across_row_groups() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = OutputDir::prepare(tmp.path(), false).unwrap();
-        let mut writer = RunsWriter::create(&dir, "runs.parquet").unwrap().with_parts_per_row_group(2);
+        let mut writer = RunsWriter::create(&dir, "runs.parquet", state()).unwrap().with_parts_per_row_group(2);
         let chunks = [0..3, 3..10, 10..11, 11..20, 20..26];
-        for c in chunks.clone() {
-            writer.write(&rows(c)).unwrap();
+        for (k, c) in chunks.iter().enumerate() {
+            writer.write(k as u64, c.clone(), &rows(c.clone())).unwrap();
         }
         let path = writer.finish().unwrap();
         writer.remove_parts().unwrap();
+        drop(dir);
         let mut file = fs::File::open(&path).unwrap();
         let metadata = ParquetReader::new(&mut file).get_metadata().unwrap().clone();
         let groups: Vec<usize> = metadata.row_groups.iter().map(|g| g.num_rows()).collect();
@@ -375,39 +584,72 @@ mod tests {
     }
 
     /// A writer dropped before `finish` (a failed or interrupted campaign) leaves its
-    /// complete parts for `--resume`, and no temporary file; resuming keeps parts 0..k up
-    /// to the first gap and assembles the same file as an uninterrupted writer.
+    /// committed parts and their ledger for `--resume`, and no temporary file; resuming
+    /// keeps every part that verifies, sets aside the others (a stray part, a part of a
+    /// chunk out of range, a corrupted part), and assembles the same file as an
+    /// uninterrupted writer once the missing chunks are written. One writer at a time.
     #[test]
-    fn an_unfinished_writer_leaves_complete_parts_that_resume_keeps() {
+    fn an_unfinished_writer_leaves_verified_parts_that_resume_keeps() {
         let tmp = tempfile::tempdir().unwrap();
-        let dir = OutputDir::prepare(tmp.path(), false).unwrap();
-        let mut writer = RunsWriter::create(&dir, "runs.parquet").unwrap();
-        writer.write(&rows(0..4)).unwrap();
-        writer.write(&rows(4..9)).unwrap();
-        drop(writer);
+        let expected: Vec<(u64, std::ops::Range<u64>)> = vec![(0, 0..4), (1, 4..9), (2, 9..12), (3, 12..14)];
+        {
+            let dir = OutputDir::prepare(tmp.path(), false).unwrap();
+            let mut writer = RunsWriter::create(&dir, "runs.parquet", state()).unwrap();
+            for (k, r) in &expected[..3] {
+                writer.write(*k, r.clone(), &rows(r.clone())).unwrap();
+            }
+        }
         let parts = tmp.path().join(".runs.parquet.parts");
         let left: Vec<_> = fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(left, [".runs.parquet.parts"]);
-        // a crash mid-write leaves a temporary file, and a stray later part
+        // a crash mid-write leaves a temporary file; part 2 is corrupted; a stray part
         fs::write(parts.join(".part.tmp"), b"half").unwrap();
-        fs::write(parts.join("part-000005.parquet"), b"stray").unwrap();
-        fs::write(parts.join("state.json"), b"{}").unwrap();
-        let mut resumed = RunsWriter::resume(&dir, "runs.parquet").unwrap();
-        assert_eq!(resumed.part_count(), 2);
+        fs::write(parts.join("part-000007.parquet"), b"stray").unwrap();
+        let mut bytes = fs::read(parts.join("part-000002.parquet")).unwrap();
+        let at = bytes.len() / 2;
+        bytes[at] ^= 1;
+        fs::write(parts.join("part-000002.parquet"), bytes).unwrap();
+        let dir = OutputDir::existing(tmp.path()).unwrap();
+        assert!(matches!(OutputDir::existing(tmp.path()), Err(OutputError::Busy { .. })), "one writer at a time");
+        let recorded: ResumeState =
+            serde_json::from_str(&fs::read_to_string(parts.join("state.json")).unwrap()).unwrap();
+        assert_eq!(recorded.parts.len(), 3);
+        let (mut resumed, rejected) = RunsWriter::resume(&dir, "runs.parquet", recorded, &expected, 2).unwrap();
+        let kept: Vec<u64> = resumed.records().map(|r| r.index).collect();
+        assert_eq!(kept, [0, 1]);
+        let mut why: Vec<(u64, bool)> =
+            rejected.iter().map(|r| (r.index, r.moved_to.exists() && !r.reason.is_empty())).collect();
+        why.sort();
+        assert_eq!(why, [(2, true), (7, true)], "{rejected:?}");
         let mut left: Vec<String> =
             fs::read_dir(&parts).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
         left.sort();
-        assert_eq!(
-            left,
-            ["lock", "part-000000.parquet", "part-000001.parquet", "state.json"],
-            "the temporary and the stray part are gone"
-        );
-        assert!(matches!(RunsWriter::resume(&dir, "runs.parquet"), Err(OutputError::Busy(_))), "one writer at a time");
-        resumed.write(&rows(9..12)).unwrap();
+        assert_eq!(left, ["part-000000.parquet", "part-000001.parquet", "state.json"]);
+        for (k, r) in &expected[2..] {
+            resumed.write(*k, r.clone(), &rows(r.clone())).unwrap();
+        }
         let path = resumed.finish().unwrap();
         let got = ParquetReader::new(fs::File::open(&path).unwrap()).finish().unwrap();
-        assert!(got.equals_missing(&runs_frame(&rows(0..12)).unwrap()));
+        assert!(got.equals_missing(&runs_frame(&rows(0..14)).unwrap()));
         resumed.remove_parts().unwrap();
         assert!(!parts.exists());
+        assert!(tmp.path().join(".runs.parquet.rejected").join("part-000002.parquet").exists(), "kept, not deleted");
+    }
+
+    /// A part changed after it was committed is refused at assembly, named.
+    #[test]
+    fn assembly_refuses_a_part_changed_after_it_was_committed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = OutputDir::prepare(tmp.path(), false).unwrap();
+        let mut writer = RunsWriter::create(&dir, "runs.parquet", state()).unwrap();
+        writer.write(0, 0..3, &rows(0..3)).unwrap();
+        writer.write(1, 3..6, &rows(3..6)).unwrap();
+        let p = tmp.path().join(".runs.parquet.parts/part-000001.parquet");
+        let mut bytes = fs::read(&p).unwrap();
+        bytes[10] ^= 4;
+        fs::write(&p, bytes).unwrap();
+        let e = writer.finish().unwrap_err();
+        assert!(matches!(&e, OutputError::Corrupt { path, .. } if path == &p), "{e}");
+        assert!(!tmp.path().join("runs.parquet").exists());
     }
 }

@@ -7,13 +7,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
+pub(super) fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_prox-mc"))
 }
 
 /// ci_smoke with a 2 s horizon: about a millisecond per run, so a campaign of a few
 /// thousand runs lasts seconds and has many chunks.
-fn campaign(dir: &Path) -> PathBuf {
+pub(super) fn campaign(dir: &Path) -> PathBuf {
     let text = edit(&smoke_text(), "horizon_s: 40.0", "horizon_s: 2.0");
     let text = edit(&text, "final_window_s: 10.0", "final_window_s: 0.5");
     let file = dir.join("c.yaml");
@@ -21,13 +21,13 @@ fn campaign(dir: &Path) -> PathBuf {
     file
 }
 
-fn run(file: &Path, out: &Path, extra: &[&str]) -> Output {
+pub(super) fn run(file: &Path, out: &Path, extra: &[&str]) -> Output {
     let mut args = vec!["run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
     args.extend_from_slice(extra);
     bin().args(&args).output().unwrap()
 }
 
-fn spawn(file: &Path, out: &Path, runs: &str) -> Child {
+pub(super) fn spawn(file: &Path, out: &Path, runs: &str) -> Child {
     bin()
         .args(["run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--runs", runs])
         .stdout(Stdio::null())
@@ -37,7 +37,7 @@ fn spawn(file: &Path, out: &Path, runs: &str) -> Child {
 }
 
 /// Wait until part `k` of runs.parquet exists (the campaign is part-way through).
-fn wait_for_part(out: &Path, k: usize, child: &mut Child) {
+pub(super) fn wait_for_part(out: &Path, k: usize, child: &mut Child) {
     let part = out.join(".runs.parquet.parts").join(format!("part-{k:06}.parquet"));
     let t0 = Instant::now();
     while !part.exists() {
@@ -47,14 +47,14 @@ fn wait_for_part(out: &Path, k: usize, child: &mut Child) {
     }
 }
 
-fn gated(o: &Output) {
+pub(super) fn gated(o: &Output) {
     assert!(matches!(o.status.code(), Some(0 | 1)), "exit {:?}\n{}\n{}", o.status.code(), stdout(o), stderr(o));
 }
 
 /// The outputs that must not depend on how the campaign was flown: runs.parquet byte for
 /// byte, summary.parquet and paired.parquet value for value, and the manifest's campaign
 /// identity and counts.
-fn assert_same_results(a: &Path, b: &Path) {
+pub(super) fn assert_same_results(a: &Path, b: &Path) {
     assert!(
         std::fs::read(a.join("runs.parquet")).unwrap() == std::fs::read(b.join("runs.parquet")).unwrap(),
         "runs.parquet differs"
@@ -109,7 +109,9 @@ fn kill_9_then_resume_equals_an_uninterrupted_run() {
     gated(&o);
     let m: serde_json::Value = serde_json::from_str(&read(&killed.join("manifest.json"))).unwrap();
     let resumed = m["resumed_runs"].as_u64().unwrap();
-    assert!(resumed >= 4 * 256 && resumed.is_multiple_of(256), "resumed {resumed} runs");
+    // part 3 was on disk; a kill between its rename and the ledger's save leaves it
+    // unrecorded, and the resume sets it aside and flies it again
+    assert!(resumed >= 3 * 256 && resumed.is_multiple_of(256), "resumed {resumed} runs");
     gated(&run(&file, &whole, &["--runs", "3000"]));
     assert_same_results(&killed, &whole);
 }
@@ -246,7 +248,7 @@ fn three_shards_merged_equal_a_single_run() {
     refused(&[d[1], d[2], other.to_str().unwrap()], "comes from campaign hash");
     // a shard whose runs.parquet is not what its manifest says (swapped by hand)
     std::fs::copy(shard(1).join("runs.parquet"), shard(2).join("runs.parquet")).unwrap();
-    refused(&[d[0], d[1], d[2]], "does not hold runs");
+    refused(&[d[0], d[1], d[2]], "its runs.parquet is not the one its manifest.json recorded");
 }
 
 /// The Slurm array script, run locally as three array tasks (the environment Slurm
@@ -355,7 +357,7 @@ fn a_manifest_of_another_version_is_refused_not_misread() {
     gated(&run(&file, &done, &["--runs", "300"]));
     let manifest = read(&done.join("manifest.json"));
     let m: serde_json::Value = serde_json::from_str(&manifest).unwrap();
-    assert_eq!(m["manifest_version"], 1);
+    assert_eq!(m["manifest_version"], prox_mc::output::manifest::MANIFEST_VERSION);
     type Edit<'a> = &'a dyn Fn(&mut serde_json::Map<String, serde_json::Value>);
     let rewrite = |edit: Edit| {
         let mut m: serde_json::Value = serde_json::from_str(&manifest).unwrap();
@@ -366,8 +368,8 @@ fn a_manifest_of_another_version_is_refused_not_misread() {
         ("has no manifest_version", &|m| {
             m.remove("manifest_version");
         }),
-        ("has manifest version 2", &|m| {
-            m.insert("manifest_version".into(), 2.into());
+        ("has manifest version 1", &|m| {
+            m.insert("manifest_version".into(), 1.into());
         }),
         ("unknown field `extra`", &|m| {
             m.insert("extra".into(), true.into());
