@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # Campaign benchmark: scenario pairs per second (AFT and PD-H-infinity on the same
-# scenario) and peak resident memory of `prox-mc run campaigns/robustness.yaml`, for each
+# scenario) and peak resident memory of `prox-mc run campaigns/robustness.yaml` (or
+# `$CAMPAIGN`), for each
 # run count given (default: 1000 20000). Builds the one profile the README and CI use.
 #
 #   bash benches/campaign.sh            # 1000 and 20000 runs
 #   bash benches/campaign.sh 1000       # one size
+#   CAMPAIGN=flight_hardware bash benches/campaign.sh 1000
+#                                       # another shipped campaign (default robustness)
 #   BENCH_HORIZON_S=1 bash benches/campaign.sh 1000 20000 100000
 #                                       # memory only: a 1 s horizon (same draws), so
 #                                       # that large campaigns take seconds
@@ -23,12 +26,13 @@ sizes=("$@")
 [ ${#sizes[@]} -eq 0 ] && sizes=(1000 20000)
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
-campaign=campaigns/robustness.yaml
+name=${CAMPAIGN:-robustness}
+campaign=campaigns/$name.yaml
 if [ -n "${BENCH_HORIZON_S:-}" ]; then
-  campaign="$work/robustness-short.yaml"
+  campaign="$work/$name-short.yaml"
   sed -e "s/^  horizon_s: .*/  horizon_s: $BENCH_HORIZON_S/" \
       -e "s/^  final_window_s: .*/  final_window_s: $(python3 -c "print($BENCH_HORIZON_S / 4)")/" \
-      campaigns/robustness.yaml > "$campaign"
+      "campaigns/$name.yaml" > "$campaign"
   echo "(horizon $BENCH_HORIZON_S s: pairs/s are not comparable with the 40 s rows)"
 fi
 echo "| runs | wall [s] | pairs/s | threads | CPU/wall | figures + report [s] | share of total | peak RSS after flight [MiB] | peak RSS [MiB] |"

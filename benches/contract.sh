@@ -7,7 +7,9 @@
 #
 #   bash benches/contract.sh OLD_BINARY NEW_BINARY [WORK_DIR]
 #
-# Prints one line per file (identical / DIFFERS) and exits 1 if any differs. Takes about
+# Prints the wall time of each binary's flights and their ratio (the same work, one after
+# the other, on one machine), then one line per file (identical / DIFFERS), and exits 1 if
+# any differs. Takes about
 # two minutes on two cores (the halving search dominates).
 set -euo pipefail
 old="$1"; new="$2"
@@ -23,8 +25,8 @@ fly() { # bin tag
   "$bin" sim campaigns/paper_case1.yaml --out "$d/paper_case1" --no-plots >/dev/null
   "$bin" sim campaigns/paper_case2.yaml --out "$d/paper_case2" --no-plots >/dev/null
 }
-fly "$old" old
-fly "$new" new
+t0=$(date +%s.%N); fly "$old" old; t1=$(date +%s.%N); fly "$new" new; t2=$(date +%s.%N)
+python3 -c "import sys; a, b = float(sys.argv[2]) - float(sys.argv[1]), float(sys.argv[3]) - float(sys.argv[2]); print(f'wall: old {a:.1f} s, new {b:.1f} s, new/old {b / a:.3f} (the same flights, one after the other)')" "$t0" "$t1" "$t2"
 status=0
 for f in ci_smoke/{runs,summary,paired}.parquet robustness/{runs,summary,paired}.parquet \
          tune_aft_halving/{tune,tune_runs}.parquet tune_aft_halving/best.yaml \

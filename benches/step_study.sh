@@ -4,7 +4,10 @@
 #
 #   bash benches/step_study.sh              # steps 0.25 0.5 1 1.25 2 2.5 ms, 200 runs
 #   RUNS=1000 STEPS="0.25 1 2.5" bash benches/step_study.sh
+#   CAMPAIGN=flight_hardware STEPS="1.25 2.5 5" bash benches/step_study.sh   # the sampled-data loop
 #
+# With CAMPAIGN (a shipped campaign other than robustness, e.g. one without a nominal
+# scenario) only its `run` is studied; the sim columns then print "-".
 # Prints, per step and for each of the two: the largest relative difference of any
 # per-run metric from the reference step's (settling times of runs that settle at both
 # steps, steady peaks and rms, effort), the fraction of (run, metric) values within 0.1%,
@@ -17,20 +20,23 @@ cargo build --locked --quiet
 bin="$CARGO_TARGET_DIR/debug/prox-mc"
 steps=(${STEPS:-0.25 0.5 1 1.25 2 2.5})
 runs=${RUNS:-200}
+campaign=${CAMPAIGN:-robustness}
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 for ms in "${steps[@]}"; do
   s=$(python3 -c "print($ms / 1000)")
-  for c in paper_case1 robustness; do
+  for c in paper_case1 "$campaign"; do
     sed -e "s/^  step_s: .*/  step_s: $s/" "campaigns/$c.yaml" > "$work/$c-$ms.yaml"
   done
-  "$bin" sim "$work/paper_case1-$ms.yaml" --out "$work/sim-$ms" --no-plots >/dev/null
-  "$bin" run "$work/robustness-$ms.yaml" --runs "$runs" --out "$work/run-$ms" --quiet --no-plots >/dev/null || [ $? -eq 1 ]
+  if [ "$campaign" = robustness ]; then
+    "$bin" sim "$work/paper_case1-$ms.yaml" --out "$work/sim-$ms" --no-plots >/dev/null
+  fi
+  "$bin" run "$work/$campaign-$ms.yaml" --runs "$runs" --out "$work/run-$ms" --quiet --no-plots >/dev/null || [ $? -eq 1 ]
 done
-python3 - "$work" "${steps[@]}" <<'PY'
-import sys, math
+python3 - "$work" "$campaign" "${steps[@]}" <<'PY'
+import sys, math, os
 import pyarrow.parquet as pq
-work, steps = sys.argv[1], sys.argv[2:]
+work, campaign, steps = sys.argv[1], sys.argv[2], sys.argv[3:]
 ref = steps[0]
 def metrics(table):
     return [c for c in table.column_names if c.endswith(("_settle_s", "_steady_peak", "_steady_rms")) or c in
@@ -76,14 +82,15 @@ def summary_worst(ms):
                     worst, where = math.inf, f"{ra['controller']} {ra['metric']} {k}: {x} vs {y}"
     return worst, where
 metrics_of = metrics(pq.read_table(f"{work}/run-{ref}/runs.parquet"))
-print(f"reference step {ref} ms; robustness.yaml runs 0..{pq.read_metadata(f'{work}/run-{ref}/runs.parquet').num_rows // 2}")
+print(f"reference step {ref} ms; {campaign}.yaml runs 0..{pq.read_metadata(f'{work}/run-{ref}/runs.parquet').num_rows // 2}")
 print("| step [ms] | sim: largest rel. diff | sim: settled flips | run: largest rel. diff (where) | run: values within 0.1% | run: settled flips | summary: largest rel. diff (where) |")
 print("|---|---|---|---|---|---|---|")
 for ms in steps[1:]:
-    sw, _, _, sf = compare("sim", ms)
+    sw, sf = (compare("sim", ms)[::3] if os.path.exists(f"{work}/sim-{ref}") else ("-", "-"))
+    sw = sw if isinstance(sw, str) else f"{sw:.2e}"
     rw, rwhere, rok, rf = compare("run", ms)
     qw, qwhere = summary_worst(ms)
-    print(f"| {ms} | {sw:.2e} | {sf} | {rw:.2e} ({rwhere}) | {100 * rok:.2f}% | {rf} | {qw:.2e} ({qwhere}) |")
+    print(f"| {ms} | {sw} | {sf} | {rw:.2e} ({rwhere}) | {100 * rok:.2f}% | {rf} | {qw:.2e} ({qwhere}) |")
 print()
 print("(run, metric) values more than 0.1% from the reference, by controller and metric:")
 for ms in steps[1:]:

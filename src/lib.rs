@@ -24,6 +24,8 @@ pub mod metrics;
 pub mod transcendental;
 
 // 2. Flight: the inputs of one run and its closed loop.
+/// Flight software, actuators and navigation: the optional real-vehicle sections.
+pub mod hardware;
 /// Keyed random streams and the campaign distributions.
 pub mod sampling;
 /// The concrete inputs of one run and the simulation options.

@@ -2,6 +2,7 @@
 //! the distributions it is drawn from, and the options of the simulation.
 
 use crate::dynamics::{BodyState, Disturbance, DisturbanceModel, Harmonic, MassProperties};
+use crate::hardware::{Hardware, HardwareSpec};
 use crate::sampling::{AttitudeSpec, InertiaSpec, Scalar, Vec3Spec};
 use nalgebra::Vector3;
 
@@ -20,6 +21,8 @@ pub struct Scenario {
     pub docking_offset_t_m: Vector3<f64>,
     /// external disturbance on the chaser
     pub disturbance: Disturbance,
+    /// flight software, actuators and navigation (all `None`: the paper's ideal loop)
+    pub hardware: Hardware,
 }
 
 /// The settling bands, one per error, in that error's unit.
@@ -110,6 +113,8 @@ pub struct ScenarioSpec {
     pub force: HarmonicSpec,
     /// [N m] torque harmonic
     pub torque: HarmonicSpec,
+    /// the optional `flight_software:`, `actuators:` and `navigation:` sections
+    pub hardware: HardwareSpec,
 }
 
 /// Why a run's scenario could not be drawn.
@@ -189,12 +194,20 @@ impl ScenarioSpec {
                 force: self.force.draw(seed, run, "disturbance.force", "amplitude_n"),
                 torque: self.torque.draw(seed, run, "disturbance.torque", "amplitude_nm"),
             },
+            hardware: self.hardware.draw(seed, run, false),
         };
         // Validation keeps every distribution in its domain, but an extreme one can still
         // overflow (a log-normal with a huge sigma, say): such a run is not flown.
         let params = scenario.params();
         if let Some(k) = params.iter().position(|v| !v.is_finite()) {
             return Err(SampleError { path: PARAM_NAMES[k].clone(), reason: format!("drew {}", params[k]) });
+        }
+        let hardware = self.hardware.values(&scenario.hardware);
+        if let Some(k) = hardware.iter().position(|v| v.is_nan()) {
+            return Err(SampleError {
+                path: self.hardware.param_names()[k].clone(),
+                reason: format!("drew {}", hardware[k]),
+            });
         }
         for (body, mass) in
             [("p_chaser_mass_kg", scenario.chaser.mass_kg), ("p_target_mass_kg", scenario.target.mass_kg)]
@@ -207,9 +220,9 @@ impl ScenarioSpec {
     }
 
     /// The nominal scenario (every distribution at its centre, see
-    /// [`Scalar::center`]), or the paths of the parameters that have no nominal value
+    /// [`Scalar::center`]; its navigation noise is run 0's of `seed`), or the paths of the parameters that have no nominal value
     /// (`uniform_so3` attitudes, `uniform_sphere` directions).
-    pub fn nominal(&self) -> Result<Scenario, Vec<String>> {
+    pub fn nominal(&self, seed: u64) -> Result<Scenario, Vec<String>> {
         let mut missing = Vec::new();
         let (chaser, chaser0) = self.chaser.nominal("chaser", &mut missing);
         let (target, target0) = self.target.nominal("target", &mut missing);
@@ -237,6 +250,7 @@ impl ScenarioSpec {
             target0,
             docking_offset_t_m: docking,
             disturbance: Disturbance { model: self.disturbance_model, force, torque },
+            hardware: self.hardware.draw(seed, 0, true),
         })
     }
 }

@@ -304,8 +304,9 @@ fn unkey(k: u64) -> f64 {
 
 /// The Wilson 95% interval of `k` successes in `n`: (k/n, lower, upper). The interval
 /// always holds k/n and lies in [0, 1]; the bounds are clamped to that, because rounding
-/// can put the bound of an all-settled (or none-settled) campaign a ulp past it.
-fn wilson(k: f64, n: f64) -> (f64, f64, f64) {
+/// can put the bound of an all-settled (or none-settled) campaign a ulp past it. `n` must
+/// be positive (summary.parquet's settled fractions and `fig_success_vs_parameter`'s bins).
+pub fn wilson(k: f64, n: f64) -> (f64, f64, f64) {
     let p = k / n;
     let z2n = Z95 * Z95 / n;
     let centre = (p + z2n / 2.0) / (1.0 + z2n);

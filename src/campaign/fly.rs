@@ -13,6 +13,16 @@ use crate::sim::{RunRecord, RunStatus, Trace, fly, fly_lanes, fly_observed};
 pub struct RunRow {
     pub record: RunRecord,
     pub params: Option<[f64; N_PARAMS]>,
+    /// the hardware sections' applied values (`HardwareSpec::values`); empty without
+    /// them or when the scenario could not be drawn
+    pub hardware: Vec<f64>,
+}
+
+impl RunRow {
+    /// The row of a flown run of `campaign` on `scenario`.
+    pub fn flown(campaign: &Campaign, record: RunRecord, scenario: &Scenario) -> Self {
+        Self { record, params: Some(scenario.params()), hardware: campaign.spec.hardware.values(&scenario.hardware) }
+    }
 }
 
 /// Fly run `run` of `campaign` with every controller on the same drawn scenario.
@@ -74,7 +84,11 @@ fn fly_drawn_group(
             if let Some(run) = fault_panic_group().filter(|f| ok.iter().any(|(run, _)| run == f)) {
                 panic!("fault injected by PROX_MC_FAULT_PANIC_GROUP={run}");
             }
-            if ok.len() <= SCALAR_UP_TO {
+            // lanes fly one control schedule: a group whose drawn schedules differ flies
+            // one by one (the same bits either way)
+            let schedule = |s: &Scenario| s.hardware.flight_software.map(|f| f.schedule(campaign.sim.step_s));
+            let one_schedule = ok.iter().all(|(_, s)| schedule(s) == schedule(ok[0].1));
+            if ok.len() <= SCALAR_UP_TO || !one_schedule {
                 ok.iter().map(|(run, scenario)| fly(*run, scenario, spec, &campaign.sim)).collect()
             } else {
                 fly_lanes(&ok, spec, &campaign.sim)
@@ -102,10 +116,7 @@ fn fly_drawn_group(
     drawn
         .iter()
         .map(|(run, d)| match d {
-            Ok(scenario) => RunRow {
-                record: records.next().expect("one record per drawn scenario"),
-                params: Some(scenario.params()),
-            },
+            Ok(scenario) => RunRow::flown(campaign, records.next().expect("one record per drawn scenario"), scenario),
             Err(e) => sample_failed(*run, spec, e),
         })
         .collect()
@@ -139,7 +150,7 @@ fn fly_drawn(campaign: &Campaign, run: u64, drawn: &Result<Scenario, SampleError
                 }
                 fly(run, scenario, spec, &campaign.sim)
             });
-            RunRow { record, params: Some(scenario.params()) }
+            RunRow::flown(campaign, record, scenario)
         }
         Err(e) => sample_failed(run, spec, e),
     }
@@ -155,6 +166,7 @@ pub fn sample_failed(run: u64, spec: &ControllerSpec, e: &SampleError) -> RunRow
             metrics: None,
         },
         params: None,
+        hardware: Vec::new(),
     }
 }
 
@@ -177,7 +189,7 @@ pub fn fly_replay(campaign: &Campaign, run: u64, specs: &[ControllerSpec]) -> (V
             .iter()
             .map(|spec| {
                 let record = isolated(run, spec, || fly_observed(run, &scenario, spec, &campaign.sim, &mut trace));
-                RunRow { record, params: Some(scenario.params()) }
+                RunRow::flown(campaign, record, &scenario)
             })
             .collect(),
         Err(e) => specs.iter().map(|spec| sample_failed(run, spec, &e)).collect(),

@@ -23,6 +23,9 @@ pub struct Campaign {
     pub trace_step_s: f64,
     /// CI gates
     pub thresholds: Vec<Threshold>,
+    /// the parameter of `fig_success_vs_parameter` (a `p_*` column or a derived
+    /// parameter of `sensitivity`); `None`: the one with the strongest rank correlation
+    pub success_parameter: Option<String>,
 }
 
 impl Campaign {
@@ -33,7 +36,7 @@ impl Campaign {
 
     /// The nominal scenario (every distribution at its centre, see `Scalar::center`).
     pub fn nominal(&self) -> Result<Scenario, NoNominal> {
-        self.spec.nominal().map_err(|paths| NoNominal { paths })
+        self.spec.nominal(self.seed).map_err(|paths| NoNominal { paths })
     }
 
     /// The names of the controllers, in campaign order.

@@ -45,7 +45,9 @@ pub fn check(file: &Path, runs: Option<u64>, seed: Option<u64>) -> Result<CheckO
 pub fn report(o: &CheckOutcome) -> String {
     let mut out = o.resolved_yaml.clone();
     let step_s = o.campaign.sim.step_s;
-    if step_s > config::DEFAULT_STEP_S {
+    if o.campaign.spec.hardware.flight_software.is_some() {
+        out += "# note: with flight_software the RK4 step resolves only the plant and the actuator lag (the controller runs once per period); README \"Robustness to hardware\" for the step study of that mode\n";
+    } else if step_s > config::DEFAULT_STEP_S {
         out += &format!(
             "# note: sim.step_s = {} ms is coarser than the accuracy-matched default {} ms, the cheapest step whose metrics all stay within 0.1% of a 0.25 ms reference in the README's step study; coarser steps move some AFT steady-state metrics by more (in that study up to 0.65% at 1 ms, 6% at 2 ms)\n",
             step_s * 1e3,

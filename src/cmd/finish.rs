@@ -227,6 +227,7 @@ fn figures(campaign: &Campaign, out: &mut Outputs, no_plots: bool) -> Result<(Ve
         runs: &runs,
         bands: [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s],
         horizon_s: campaign.sim.horizon_s,
+        success_parameter: campaign.success_parameter.as_deref(),
     };
     let drawn = crate::plots::campaign_figures(out.dir(), &f)?;
     out.figures(&drawn);

@@ -8,7 +8,7 @@ use super::run::shell_quote;
 use crate::campaign::{CHUNK_RUNS, Flown, RunOutcome};
 use crate::config;
 use crate::output::manifest::{self, CompleteManifest, InProgressManifest, MANIFEST_VERSION, Manifest, State};
-use crate::output::{OutputDir, RunsWriter, first_run, read_rows, row_count, runs_frame, sha256_file};
+use crate::output::{OutputDir, RunsLayout, RunsWriter, first_run, read_rows, row_count, runs_frame, sha256_file};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -137,7 +137,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, opts: MergeOptions) -> R
         }
     }
     let dir = OutputDir::prepare(out, force)?;
-    let schema = runs_frame(&[])
+    let schema = runs_frame(&[], &RunsLayout::of(campaign))
         .map(|df| df.schema().as_ref().clone())
         .map_err(|source| crate::output::OutputError::Parquet { path: dir.path().join("runs.parquet"), source })?;
     let mut writer = RunsWriter::create_with_schema(&dir, "runs.parquet", schema, &hash)?.discard_on_drop();

@@ -11,7 +11,7 @@ use super::error::Error;
 use crate::campaign::{Campaign, RunRow, fly_replay};
 use crate::config;
 use crate::control::{ControllerKind, ControllerSpec};
-use crate::output::{runs_frame, trace_frame};
+use crate::output::{RunsLayout, runs_frame, trace_frame};
 use std::path::{Path, PathBuf};
 
 /// What `prox-mc replay` produced.
@@ -80,7 +80,7 @@ pub fn replay(file: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome, Error>
     let mut outputs = Outputs::prepare(&out_dir, opts.force)?;
     let (rows, trace) = fly_replay(&campaign, run, &specs);
     outputs.clear_stale()?;
-    outputs.frame("runs.parquet", runs_frame(&rows))?;
+    outputs.frame("runs.parquet", runs_frame(&rows, &RunsLayout::of(&campaign)))?;
     if !trace.rows.is_empty() {
         outputs.frame("trace.parquet", trace_frame(&trace.rows))?;
     }

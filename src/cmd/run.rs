@@ -16,7 +16,7 @@ use super::progress_bar;
 use crate::campaign::{Flown, Interrupted, RunOutcome, Shard, chunk_count, chunk_runs, fly_chunks, stop_flag};
 use crate::config;
 use crate::output::manifest::{self, InProgressManifest, MANIFEST_VERSION, Manifest, ResumeState, State};
-use crate::output::{OutputDir, RunsWriter, write_durably};
+use crate::output::{OutputDir, RunsLayout, RunsWriter, write_durably};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
@@ -129,7 +129,8 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
                 )
             }));
         }
-        let (writer, rejected) = RunsWriter::resume(&dir, "runs.parquet", old, &expected, nc)?;
+        let (writer, rejected) =
+            RunsWriter::resume(&dir, "runs.parquet", old, &expected, nc, &RunsLayout::of(campaign))?;
         for r in rejected {
             eprintln!(
                 "warning: part {} of runs.parquet failed verification ({}); set aside as {} and flown again",
@@ -160,7 +161,7 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
         // --resume where nothing was started yet starts the campaign (a scheduler's
         // first attempt and its retries run the same command)
         let dir = OutputDir::prepare(&out_dir, opts.force)?;
-        let writer = RunsWriter::create(&dir, "runs.parquet", state)?;
+        let writer = RunsWriter::create(&dir, "runs.parquet", state, &RunsLayout::of(campaign))?;
         (dir, writer)
     };
 

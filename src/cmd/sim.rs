@@ -6,7 +6,7 @@ use super::Outputs;
 use super::error::Error;
 use crate::campaign::{Campaign, RunRow, fly_nominal};
 use crate::config;
-use crate::output::{runs_frame, trace_frame};
+use crate::output::{RunsLayout, runs_frame, trace_frame};
 use crate::sim::RunRecord;
 use std::path::{Path, PathBuf};
 
@@ -28,10 +28,9 @@ pub fn sim(file: &Path, out: Option<&Path>, force: bool, no_plots: bool) -> Resu
     let mut outputs = Outputs::prepare(&out_dir, force)?;
     let t0 = std::time::Instant::now();
     let (records, trace) = fly_nominal(&campaign, &scenario);
-    let params = Some(scenario.params());
-    let rows: Vec<RunRow> = records.iter().map(|r| RunRow { record: r.clone(), params }).collect();
+    let rows: Vec<RunRow> = records.iter().map(|r| RunRow::flown(&campaign, r.clone(), &scenario)).collect();
     outputs.clear_stale()?;
-    outputs.frame("runs.parquet", runs_frame(&rows))?;
+    outputs.frame("runs.parquet", runs_frame(&rows, &RunsLayout::of(&campaign)))?;
     outputs.frame("trace.parquet", trace_frame(&trace.rows))?;
     let drawn = if no_plots {
         Vec::new()

@@ -6,7 +6,7 @@ use super::{Done, Outputs, progress_bar};
 use crate::config;
 use crate::output::manifest::{MANIFEST_VERSION, Rung, TuneManifest};
 use crate::output::tune::{best_yaml, tune_frame, tune_runs_frame, tune_runs_schema};
-use crate::output::{OutputError, RunsWriter};
+use crate::output::{OutputError, RunsLayout, RunsWriter};
 use crate::tune::{TuneOutcome, candidates, planned_simulations, search};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -39,7 +39,8 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<Done<TuneOutcome>, Error>
     let progress = progress_bar(planned_simulations(tune, &candidates), "simulations", opts.quiet);
     let runs_path = out.dir().path().join("tune_runs.parquet");
     let parquet = |source| OutputError::Parquet { path: runs_path.clone(), source };
-    let schema = tune_runs_schema().map_err(parquet)?;
+    let layout = RunsLayout::of(&tune.base);
+    let schema = tune_runs_schema(&layout).map_err(parquet)?;
     let identity = format!("tune {}", tune.name);
     let mut writer =
         RunsWriter::create_with_schema(out.dir(), "tune_runs.parquet", schema, &identity)?.discard_on_drop();
@@ -47,7 +48,7 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<Done<TuneOutcome>, Error>
     let searched = search(tune, &candidates, &|n| progress.inc(n), |rows| {
         let (start, end) = (items, items + rows.len() as u64);
         items = end;
-        writer.append_frame(tune_runs_frame(rows).map_err(parquet)?, start..end)
+        writer.append_frame(tune_runs_frame(rows, &layout).map_err(parquet)?, start..end)
     })?;
     progress.finish_and_clear();
     let wall_s = t0.elapsed().as_secs_f64();

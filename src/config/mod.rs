@@ -9,6 +9,7 @@
 //! line, column and a source snippet for unknown keys and wrong types. (`serde_yaml` is
 //! archived by its author; `serde_yml` is deprecated and flagged by RUSTSEC-2025-0068.)
 
+mod hardware;
 pub mod raw;
 pub mod tune;
 
@@ -582,7 +583,9 @@ fn validate(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
                 );
             }
         }
-        for spec in &controllers {
+        // With flight software the adaptive laws are not RK4 states: their update is the
+        // exact exponential one, stable at any period (sim::sampled).
+        for spec in controllers.iter().filter(|_| raw.flight_software.is_none()) {
             if let Some((h_max, law)) = spec.max_stable_step()
                 && step > h_max
             {
@@ -614,6 +617,18 @@ fn validate(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
         r_e_m: c.positive("bands.r_e_m", b.r_e_m),
         v_e_m_s: c.positive("bands.v_e_m_s", b.v_e_m_s),
     };
+    let hardware = c.hardware(raw.flight_software.as_ref(), raw.actuators.as_ref(), raw.navigation.as_ref(), step);
+    if let Some(name) = &raw.success_parameter {
+        let known = crate::scenario::PARAM_NAMES.iter().chain(&hardware.param_names()).any(|p| p == name)
+            || crate::sensitivity::DERIVED.iter().any(|(d, _)| d == name);
+        if !known {
+            c.fail(
+                "success_parameter",
+                name,
+                "must be a p_* column of runs.parquet (e.g. p_target_mass_kg) or a derived parameter: target_rate_norm_rad_s, chaser_rate_norm_rad_s, separation0_m, attitude_offset0_deg",
+            );
+        }
+    }
     let thresholds: Vec<Threshold> =
         raw.thresholds.iter().enumerate().filter_map(|(i, t)| c.threshold(i, t, &controllers)).collect();
 
@@ -624,11 +639,12 @@ fn validate(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
                 description: raw.description.clone(),
                 runs: raw.runs,
                 seed: raw.seed,
-                spec: ScenarioSpec { chaser, target, docking_offset_m, disturbance_model, force, torque },
+                spec: ScenarioSpec { chaser, target, docking_offset_m, disturbance_model, force, torque, hardware },
                 controllers,
                 sim: SimOptions { horizon_s: horizon, step_s: step, final_window_s: window, bands, divergence },
                 trace_step_s: trace_step,
                 thresholds,
+                success_parameter: raw.success_parameter.clone(),
             },
             resolved: {
                 let mut resolved = raw.clone();

@@ -40,6 +40,20 @@ pub struct RawCampaign {
     pub controllers: RawControllers,
     pub sim: RawSim,
     pub bands: RawBands,
+    /// sampled-data flight software; without it the loop is the paper's continuous one
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flight_software: Option<RawFlightSoftware>,
+    /// actuator limits, lag, scale and misalignment (needs flight_software)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actuators: Option<RawActuators>,
+    /// navigation noise and biases on what the chaser measures (needs flight_software)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub navigation: Option<RawNavigation>,
+    /// the parameter of fig_success_vs_parameter: a `p_*` column of runs.parquet or a
+    /// derived parameter (target_rate_norm_rad_s, chaser_rate_norm_rad_s, separation0_m,
+    /// attitude_offset0_deg); default: the one with the strongest rank correlation
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub success_parameter: Option<String>,
     /// CI gates, evaluated on summary.parquet after the campaign
     #[serde(default)]
     pub thresholds: Vec<RawThreshold>,
@@ -724,4 +738,109 @@ impl<'de> Deserialize<'de> for RawInertia {
             PhantomData,
         ))
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// The hardware sections (issue 16); validated in `config::hardware`.
+
+/// Sampled-data flight software: the controller runs at `rate_hz`, on the measurement
+/// taken `latency_s` earlier, and its command is held until the next control instant.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawFlightSoftware {
+    /// [Hz] control rate; its period must be a whole number of `sim.step_s` (dispersed:
+    /// a `choice` of such rates)
+    pub rate_hz: RawScalar,
+    /// [s] measurement-to-actuation latency, a whole number of `sim.step_s` (dispersed: a
+    /// `choice`); default 0
+    #[serde(default = "zero")]
+    pub latency_s: RawScalar,
+}
+
+/// What the vehicle's thrusters and torquers can do, chaser body frame. The command is
+/// misaligned, then scaled, then saturated per axis, then by the norm limit, then lagged.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawActuators {
+    /// [N] per-axis force limit, each element > 0 in every draw
+    pub force_limit_n: RawVec3,
+    /// [N m] per-axis torque limit, each element > 0 in every draw
+    pub torque_limit_nm: RawVec3,
+    /// [N] optional limit on the force's norm
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub force_norm_limit_n: Option<RawScalar>,
+    /// [N m] optional limit on the torque's norm
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torque_norm_limit_nm: Option<RawScalar>,
+    /// [s] first-order lag time constant of the delivered force and torque (>= 0; 0: none)
+    #[serde(default = "zero")]
+    pub lag_s: RawScalar,
+    /// [-] per-axis scale-factor error e: the axis delivers (1 + e) times its command
+    #[serde(default = "zero_vec3")]
+    pub force_scale_error: RawVec3,
+    /// [-] per-axis torque scale-factor error
+    #[serde(default = "zero_vec3")]
+    pub torque_scale_error: RawVec3,
+    /// [deg] rotation vector of the force misalignment (commanded to delivered)
+    #[serde(default = "zero_vec3")]
+    pub force_misalignment_deg: RawVec3,
+    /// [deg] rotation vector of the torque misalignment
+    #[serde(default = "zero_vec3")]
+    pub torque_misalignment_deg: RawVec3,
+}
+
+/// One measured quantity's error: white Gaussian noise plus a constant bias drawn per run.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawChannel {
+    /// per-axis 1-sigma of the white noise, in the channel's unit (>= 0 in every draw);
+    /// a fresh sample at every control instant
+    #[serde(default = "zero_vec3")]
+    pub noise_std: RawVec3,
+    /// constant bias, in the channel's unit, drawn once per run
+    #[serde(default = "zero_vec3")]
+    pub bias: RawVec3,
+}
+
+/// Errors of what the chaser measures (Assumption 2). The controllers see only the
+/// corrupted measurement; the metrics are scored on the true errors.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawNavigation {
+    /// [m] relative position r_e, chaser frame
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relative_position_m: Option<RawChannel>,
+    /// [m/s] relative velocity v_e, chaser frame
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relative_velocity_m_s: Option<RawChannel>,
+    /// [deg] relative attitude Q_e: the rotation vector of a small chaser-frame rotation
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relative_attitude_deg: Option<RawChannel>,
+    /// [rad/s] relative rate w_e, chaser frame
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relative_rate_rad_s: Option<RawChannel>,
+    /// [rad/s] the chaser's own rate w, chaser frame
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chaser_rate_rad_s: Option<RawChannel>,
+    /// [m/s] the chaser's own velocity v, chaser frame
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chaser_velocity_m_s: Option<RawChannel>,
+}
+
+impl RawNavigation {
+    /// The channels given, in the order of `hardware::CHANNELS`.
+    pub(super) fn channels(&self) -> [Option<&RawChannel>; 6] {
+        [
+            self.relative_position_m.as_ref(),
+            self.relative_velocity_m_s.as_ref(),
+            self.relative_attitude_deg.as_ref(),
+            self.relative_rate_rad_s.as_ref(),
+            self.chaser_rate_rad_s.as_ref(),
+            self.chaser_velocity_m_s.as_ref(),
+        ]
+    }
+}
+
+fn zero_vec3() -> RawVec3 {
+    RawVec3::Elements([zero(), zero(), zero()])
 }

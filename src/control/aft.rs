@@ -163,6 +163,26 @@ impl AftGains {
         out
     }
 
+    /// [1/s] The linear leakage rate of each adaptive estimate, in the order of the
+    /// adaptive state: `b1 b2` (theta, 6), `delta1 delta2` (m), `beta1 beta3` (vartheta),
+    /// `beta4 beta6` (eta), `eps1` (c1), `eps5` (c2); eqs. (25)-(30).
+    pub fn leakage_rates(&self) -> [f64; N_ESTIMATES] {
+        let theta = self.b1 * self.b2;
+        [
+            theta,
+            theta,
+            theta,
+            theta,
+            theta,
+            theta,
+            self.delta1 * self.delta2,
+            self.beta1 * self.beta3,
+            self.beta4 * self.beta6,
+            self.eps1,
+            self.eps5,
+        ]
+    }
+
     /// [s] The RK4 stability limit set by the stiffest linear leakage term of the adaptive
     /// laws (25)-(30), and a description of that law. The leakage rates are `b1 b2`,
     /// `delta1 delta2`, `beta1 beta3`, `beta4 beta6`, `eps1` and `eps5` [1/s]; with the
@@ -290,6 +310,21 @@ impl<T: Real> Controller<T> for Aft<T> {
         a_dot[9] = k(-g.eps1) * c1_hat + k(g.eps2) * w_e_norm * w_e_norm * psi1 / (w_e_norm + eps3);
         a_dot[10] = k(-g.eps5) * c2_hat + k(g.eps6) * v_e_norm * v_e_norm * psi2 / (v_e_norm + eps7);
         (Wrench { f_b, tau_b }, a_dot)
+    }
+
+    /// Each adaptive law (25)-(30) is `a_i' = g_i - lambda_i a_i` with the leakage rate
+    /// `lambda_i` of [`AftGains::leakage_rates`]. With `g_i` held over the period `P` (the
+    /// measurement is), the exact solution is
+    /// `a_i(t + P) = a_i + P phi(lambda_i P) a_i'(t)`, `phi(z) = (1 - e^-z) / z`: stable at
+    /// any period, where forward Euler explodes for `lambda P > 2` (1000/s at 20 Hz is 50).
+    fn hold_update(&self, a: &Self::Adaptive, a_dot: &Self::Adaptive, period_s: f64) -> Self::Adaptive {
+        let rates = self.g.leakage_rates();
+        let weight = |r: usize| {
+            let z = rates[r] * period_s;
+            if z == 0.0 { period_s } else { -(-z).exp_m1() / rates[r] }
+        };
+        let w = SVector::<T, N_ESTIMATES>::from_fn(|r, _| c(weight(r)));
+        a + a_dot.component_mul(&w)
     }
 
     fn diagnostics(&self, t_s: f64, a: &Self::Adaptive, lane: usize) -> Option<(f64, [f64; N_ESTIMATES])> {

@@ -53,6 +53,14 @@ pub trait Controller<T: Real = f64> {
     fn initial(&self) -> Self::Adaptive;
     /// The command for measurement `m` and adaptive state `a`, with `a`'s time derivative.
     fn command(&self, m: &Measurement<T>, a: &Self::Adaptive) -> (Wrench<T>, Self::Adaptive);
+    /// The adaptive state one control period `period_s` [s] after `a`, whose derivative
+    /// `a_dot` was evaluated at the control instant and is held over the period
+    /// (sampled-data flight software). The default is forward Euler, exact for a static
+    /// law's empty state; a law with stiff linear leakage overrides it with the exact
+    /// exponential update of that part.
+    fn hold_update(&self, a: &Self::Adaptive, a_dot: &Self::Adaptive, period_s: f64) -> Self::Adaptive {
+        a.add_scaled(a_dot, period_s)
+    }
     /// `chi(t)` and the adaptive estimates of lane `lane`, for traces; `None` where not
     /// defined.
     fn diagnostics(&self, _t_s: f64, _a: &Self::Adaptive, _lane: usize) -> Option<(f64, [f64; N_ESTIMATES])> {

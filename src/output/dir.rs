@@ -39,7 +39,7 @@ pub enum OutputError {
 }
 
 /// Every file name prox-mc writes into an output directory.
-pub const OUTPUT_FILES: [&str; 40] = [
+pub const OUTPUT_FILES: [&str; 42] = [
     "runs.parquet",
     "report.html",
     "sensitivity.parquet",
@@ -55,6 +55,8 @@ pub const OUTPUT_FILES: [&str; 40] = [
     "fig_sensitivity.svg",
     "fig_sensitivity_top.png",
     "fig_sensitivity_top.svg",
+    "fig_success_vs_parameter.png",
+    "fig_success_vs_parameter.svg",
     "fig_tune_objective.png",
     "fig_tune_objective.svg",
     "fig_tune_pareto.png",

@@ -1,15 +1,36 @@
 //! The Parquet tables of flown runs: runs.parquet's columns and trace.parquet's.
 
-use crate::campaign::RunRow;
+use crate::campaign::{Campaign, RunRow};
 use crate::control::N_ESTIMATES;
 use crate::scenario::PARAM_NAMES;
-use crate::sim::{METRIC_NAMES, N_METRICS, RunStatus, TraceRow};
+use crate::sim::{METRIC_NAMES, N_METRICS, RunStatus, SATURATION_NAMES, TraceRow};
+
+/// The columns of runs.parquet that depend on the campaign: the saturated fractions
+/// (with `actuators:`) and the `p_*` columns of the hardware sections. Empty for the
+/// paper's ideal loop, whose runs.parquet is then exactly the earlier releases'.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunsLayout {
+    /// the `p_*` columns of `flight_software:`, `actuators:` and `navigation:`
+    pub hardware_params: Vec<String>,
+    /// the [`SATURATION_NAMES`] columns
+    pub saturation: bool,
+}
+
+impl RunsLayout {
+    /// The layout of `campaign`'s runs.parquet.
+    pub fn of(campaign: &Campaign) -> Self {
+        let hw = &campaign.spec.hardware;
+        Self { hardware_params: hw.param_names(), saturation: hw.actuators.is_some() }
+    }
+}
 use polars::prelude::*;
 
 /// The runs.parquet columns, one row per record, in the given order: `run`, `controller`,
 /// `status`, `diverged_at_s` [s], `message`, the metrics of [`METRIC_NAMES`], then the
-/// applied scenario values of [`PARAM_NAMES`] (`p_*`).
-pub fn runs_frame(rows: &[RunRow]) -> PolarsResult<DataFrame> {
+/// applied scenario values of [`PARAM_NAMES`] (`p_*`); with hardware sections, the
+/// saturated fractions after the metrics and the hardware's `p_*` columns at the end
+/// ([`RunsLayout`]).
+pub fn runs_frame(rows: &[RunRow], layout: &RunsLayout) -> PolarsResult<DataFrame> {
     let mut cols: Vec<Column> = vec![
         Column::new("run".into(), rows.iter().map(|r| r.record.run).collect::<Vec<u64>>()),
         Column::new("controller".into(), rows.iter().map(|r| r.record.controller.name()).collect::<Vec<_>>()),
@@ -31,8 +52,19 @@ pub fn runs_frame(rows: &[RunRow]) -> PolarsResult<DataFrame> {
         let v: Vec<Option<f64>> = metrics.iter().map(|m| m.and_then(|m| m[k])).collect();
         cols.push(Column::new(name.as_str().into(), v));
     }
+    if layout.saturation {
+        for (k, name) in SATURATION_NAMES.iter().enumerate() {
+            let v: Vec<Option<f64>> =
+                rows.iter().map(|r| r.record.metrics.as_ref().and_then(|m| m.saturation).map(|s| s[k])).collect();
+            cols.push(Column::new((*name).into(), v));
+        }
+    }
     for (k, name) in PARAM_NAMES.iter().enumerate() {
         let v: Vec<Option<f64>> = rows.iter().map(|r| r.params.map(|p| p[k])).collect();
+        cols.push(Column::new(name.as_str().into(), v));
+    }
+    for (k, name) in layout.hardware_params.iter().enumerate() {
+        let v: Vec<Option<f64>> = rows.iter().map(|r| r.hardware.get(k).copied()).collect();
         cols.push(Column::new(name.as_str().into(), v));
     }
     DataFrame::new(rows.len(), cols)
@@ -78,6 +110,24 @@ pub fn trace_frame(rows: &[TraceRow]) -> PolarsResult<DataFrame> {
         }
     }
     cols.push(Column::new("chi".into(), rows.iter().map(|r| r.chi).collect::<Vec<_>>()));
+    if rows.first().is_some_and(|r| r.hardware.is_some()) {
+        // the sampled-data loop: the command before the actuators (f, tau are applied)
+        // and what the controller measured
+        let hw = |r: &TraceRow| r.hardware.clone().expect("every row of a sampled-data trace has it");
+        for (name, get) in [("f_cmd", 0usize), ("tau_cmd", 1)] {
+            for k in 0..3 {
+                let v: Vec<f64> =
+                    rows.iter().map(|r| if get == 0 { hw(r).f_cmd[k] } else { hw(r).tau_cmd[k] }).collect();
+                cols.push(Column::new(format!("{name}_{}", k + 1).into(), v));
+            }
+        }
+        for (q, name) in ["meas_r_e", "meas_v_e", "meas_q_e", "meas_w_e", "meas_w", "meas_v"].iter().enumerate() {
+            for k in 0..3 {
+                let v: Vec<f64> = rows.iter().map(|r| hw(r).measured[q][k]).collect();
+                cols.push(Column::new(format!("{name}_{}", k + 1).into(), v));
+            }
+        }
+    }
     for (k, name) in ESTIMATE_NAMES.iter().enumerate() {
         cols.push(Column::new((*name).into(), rows.iter().map(|r| r.estimates.map(|e| e[k])).collect::<Vec<_>>()));
     }

@@ -2,7 +2,7 @@
 //! the Hive-partitioned copy; reading rows back.
 
 use super::dir::{HIVE_DIR, OutputDir, OutputError, sync_dir, write_durably};
-use super::frames::runs_frame;
+use super::frames::{RunsLayout, runs_frame};
 use super::manifest::{PartRecord, ResumeState};
 use crate::campaign::RunRow;
 use polars::io::parquet::write::KeyValueMetadata;
@@ -56,6 +56,8 @@ pub struct RunsWriter {
     state: Option<ResumeState>,
     parts_per_row_group: usize,
     schema: Schema,
+    /// the campaign-dependent columns of [`RunsWriter::write`]'s frames
+    layout: RunsLayout,
     tmp: PathBuf,
     target: PathBuf,
 }
@@ -78,9 +80,10 @@ const KEY_RUNS: &str = "prox_mc.runs";
 impl RunsWriter {
     /// A runs.parquet writer for a campaign, its ledger kept durably in `state` (written
     /// now to `state.json`). Any parts left by an earlier command are discarded.
-    pub fn create(dir: &OutputDir, name: &str, state: ResumeState) -> Result<Self, OutputError> {
-        let schema = runs_schema(dir, name)?;
+    pub fn create(dir: &OutputDir, name: &str, state: ResumeState, layout: &RunsLayout) -> Result<Self, OutputError> {
+        let schema = runs_schema(dir, name, layout)?;
         let mut writer = Self::new(dir, name, schema, &state.campaign_hash);
+        writer.layout = layout.clone();
         writer.fresh(dir)?;
         writer.state = Some(state);
         writer.save_state()?;
@@ -125,8 +128,10 @@ impl RunsWriter {
         state: ResumeState,
         expected: &[(u64, std::ops::Range<u64>)],
         controllers: usize,
+        layout: &RunsLayout,
     ) -> Result<(Self, Vec<Rejected>), OutputError> {
-        let mut writer = Self::new(dir, name, runs_schema(dir, name)?, &state.campaign_hash);
+        let mut writer = Self::new(dir, name, runs_schema(dir, name, layout)?, &state.campaign_hash);
+        writer.layout = layout.clone();
         let parts_dir = writer.parts_dir.clone();
         let io = |source| OutputError::Io { path: parts_dir.clone(), source };
         if !writer.parts_dir.is_dir() {
@@ -205,6 +210,7 @@ impl RunsWriter {
             state: None,
             parts_per_row_group: PARTS_PER_ROW_GROUP,
             schema,
+            layout: RunsLayout::default(),
             tmp: dir.path.join(format!(".{name}.tmp")),
             target: dir.path.join(name),
         }
@@ -243,7 +249,7 @@ impl RunsWriter {
     /// Write chunk `index` (runs `runs`) as its part.
     pub fn write(&mut self, index: u64, runs: std::ops::Range<u64>, rows: &[RunRow]) -> Result<(), OutputError> {
         let parquet = |source| OutputError::Parquet { path: self.target.clone(), source };
-        self.write_part(index, runs, runs_frame(rows).map_err(parquet)?)
+        self.write_part(index, runs, runs_frame(rows, &self.layout).map_err(parquet)?)
     }
 
     /// Write a frame with the writer's schema as the next part; `runs` is what it holds
@@ -524,8 +530,8 @@ pub fn row_count(path: &Path) -> Result<usize, OutputError> {
 }
 
 /// The runs.parquet schema.
-fn runs_schema(dir: &OutputDir, name: &str) -> Result<Schema, OutputError> {
-    let df = runs_frame(&[]).map_err(|source| OutputError::Parquet { path: dir.path.join(name), source })?;
+fn runs_schema(dir: &OutputDir, name: &str, layout: &RunsLayout) -> Result<Schema, OutputError> {
+    let df = runs_frame(&[], layout).map_err(|source| OutputError::Parquet { path: dir.path.join(name), source })?;
     Ok(df.schema().as_ref().clone())
 }
 
@@ -547,7 +553,7 @@ mod tests {
                     RunStatus::Ok
                 };
                 let params = (run % 5 != 0).then(|| std::array::from_fn(|k| run as f64 + k as f64 * 1e-3));
-                RunRow { record: RunRecord { run, controller, status, metrics: None }, params }
+                RunRow { record: RunRecord { run, controller, status, metrics: None }, params, hardware: Vec::new() }
             })
         })
         .collect()
@@ -564,7 +570,9 @@ mod tests {
     fn assembled_runs_parquet_equals_the_whole_frame_across_row_groups() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = OutputDir::prepare(tmp.path(), false).unwrap();
-        let mut writer = RunsWriter::create(&dir, "runs.parquet", state()).unwrap().with_parts_per_row_group(2);
+        let mut writer = RunsWriter::create(&dir, "runs.parquet", state(), &RunsLayout::default())
+            .unwrap()
+            .with_parts_per_row_group(2);
         let chunks = [0..3, 3..10, 10..11, 11..20, 20..26];
         for (k, c) in chunks.iter().enumerate() {
             writer.write(k as u64, c.clone(), &rows(c.clone())).unwrap();
@@ -577,7 +585,7 @@ mod tests {
         let groups: Vec<usize> = metadata.row_groups.iter().map(|g| g.num_rows()).collect();
         assert_eq!(groups, [2 * 10, 2 * 10, 2 * 6]);
         let got = ParquetReader::new(fs::File::open(&path).unwrap()).finish().unwrap();
-        let want = runs_frame(&rows(0..26)).unwrap();
+        let want = runs_frame(&rows(0..26), &RunsLayout::default()).unwrap();
         assert!(got.equals_missing(&want), "{got}\n{want}");
         let left: Vec<_> = fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(left, ["runs.parquet"]);
@@ -594,7 +602,7 @@ mod tests {
         let expected: Vec<(u64, std::ops::Range<u64>)> = vec![(0, 0..4), (1, 4..9), (2, 9..12), (3, 12..14)];
         {
             let dir = OutputDir::prepare(tmp.path(), false).unwrap();
-            let mut writer = RunsWriter::create(&dir, "runs.parquet", state()).unwrap();
+            let mut writer = RunsWriter::create(&dir, "runs.parquet", state(), &RunsLayout::default()).unwrap();
             for (k, r) in &expected[..3] {
                 writer.write(*k, r.clone(), &rows(r.clone())).unwrap();
             }
@@ -614,7 +622,8 @@ mod tests {
         let recorded: ResumeState =
             serde_json::from_str(&fs::read_to_string(parts.join("state.json")).unwrap()).unwrap();
         assert_eq!(recorded.parts.len(), 3);
-        let (mut resumed, rejected) = RunsWriter::resume(&dir, "runs.parquet", recorded, &expected, 2).unwrap();
+        let (mut resumed, rejected) =
+            RunsWriter::resume(&dir, "runs.parquet", recorded, &expected, 2, &RunsLayout::default()).unwrap();
         let kept: Vec<u64> = resumed.records().map(|r| r.index).collect();
         assert_eq!(kept, [0, 1]);
         let mut why: Vec<(u64, bool)> =
@@ -630,7 +639,7 @@ mod tests {
         }
         let path = resumed.finish().unwrap();
         let got = ParquetReader::new(fs::File::open(&path).unwrap()).finish().unwrap();
-        assert!(got.equals_missing(&runs_frame(&rows(0..14)).unwrap()));
+        assert!(got.equals_missing(&runs_frame(&rows(0..14), &RunsLayout::default()).unwrap()));
         resumed.remove_parts().unwrap();
         assert!(!parts.exists());
         assert!(tmp.path().join(".runs.parquet.rejected").join("part-000002.parquet").exists(), "kept, not deleted");
@@ -641,7 +650,7 @@ mod tests {
     fn assembly_refuses_a_part_changed_after_it_was_committed() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = OutputDir::prepare(tmp.path(), false).unwrap();
-        let mut writer = RunsWriter::create(&dir, "runs.parquet", state()).unwrap();
+        let mut writer = RunsWriter::create(&dir, "runs.parquet", state(), &RunsLayout::default()).unwrap();
         writer.write(0, 0..3, &rows(0..3)).unwrap();
         writer.write(1, 3..6, &rows(3..6)).unwrap();
         let p = tmp.path().join(".runs.parquet.parts/part-000001.parquet");

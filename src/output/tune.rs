@@ -1,21 +1,21 @@
 //! The outputs of a gain search: tune.parquet, tune_runs.parquet and best.yaml.
 
-use super::frames::runs_frame;
+use super::frames::{RunsLayout, runs_frame};
 use crate::campaign::RunRow;
 use crate::control::ControllerSpec;
 use crate::tune::{Candidate, Entry, TuneOutcome};
 use polars::prelude::*;
 
 /// The tune_runs.parquet schema: `candidate`, then the runs.parquet columns.
-pub fn tune_runs_schema() -> PolarsResult<Schema> {
-    Ok(tune_runs_frame(&[])?.schema().as_ref().clone())
+pub fn tune_runs_schema(layout: &RunsLayout) -> PolarsResult<Schema> {
+    Ok(tune_runs_frame(&[], layout)?.schema().as_ref().clone())
 }
 
 /// tune_runs.parquet rows: `candidate`, then the runs.parquet columns.
-pub fn tune_runs_frame(rows: &[(u32, RunRow)]) -> PolarsResult<DataFrame> {
+pub fn tune_runs_frame(rows: &[(u32, RunRow)], layout: &RunsLayout) -> PolarsResult<DataFrame> {
     let ids: Vec<u32> = rows.iter().map(|(c, _)| *c).collect();
     let rows: Vec<RunRow> = rows.iter().map(|(_, r)| r.clone()).collect();
-    let mut df = runs_frame(&rows)?;
+    let mut df = runs_frame(&rows, layout)?;
     df.insert_column(0, Column::new("candidate".into(), ids))?;
     Ok(df)
 }

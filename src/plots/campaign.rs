@@ -1,13 +1,13 @@
 //! The `prox-mc run` figures: settling-time ECDFs, steady-peak histograms, paired
-//! AFT-against-PD-H-infinity scatters, and the sensitivity chart with the scatters of its
-//! strongest parameters.
+//! AFT-against-PD-H-infinity scatters, the sensitivity chart with the scatters of its
+//! strongest parameters, and (from `success`) the settled fractions against one parameter.
 //!
 //! Every figure is drawn from [`CampaignData`] (the key metrics of every run, read back
 //! from runs.parquet) and [`Sensitivity`]. Scatter plots draw at most [`MAX_POINTS`]
 //! runs per panel: above that, every k-th run (runs are independent draws, so this is a
 //! uniform subsample), and the panel title says so. Curves and histograms use every run.
 
-use super::draw::{DrawResult, Drawn, Figure, PD_COLOUR, colour, legend, write_figure};
+use super::draw::{DrawResult, Drawn, Figure, PD_COLOUR, band_text, colour, legend, write_figure};
 use crate::control::ControllerKind;
 use crate::output::{OutputDir, OutputError, ParquetColumns};
 use crate::sensitivity::{CampaignData, KEY_METRIC_SHORT, KEY_METRICS, Sensitivity};
@@ -19,13 +19,14 @@ use plotters::prelude::*;
 pub const MAX_POINTS: usize = 5000;
 
 /// The figure stems of `prox-mc run` (each as .png and .svg).
-pub const CAMPAIGN_FIGURES: [&str; 6] = [
+pub const CAMPAIGN_FIGURES: [&str; 7] = [
     "fig_settle_ecdf",
     "fig_steady_peak",
     "fig_paired_settle",
     "fig_paired_peak",
     "fig_sensitivity",
     "fig_sensitivity_top",
+    super::success::SUCCESS_FIGURE,
 ];
 
 /// What the campaign figures are drawn from.
@@ -36,17 +37,15 @@ pub struct CampaignFigures<'a> {
     pub runs: &'a ParquetColumns,
     pub bands: [f64; 4],
     pub horizon_s: f64,
+    /// `campaign.success_parameter`: the parameter of `fig_success_vs_parameter` (`None`:
+    /// the strongest)
+    pub success_parameter: Option<&'a str>,
 }
 
 const UNITS: [&str; 4] = crate::sim::ERROR_UNITS;
 
 fn key(name: &str) -> usize {
     KEY_METRICS.iter().position(|m| *m == name).expect("a key metric")
-}
-
-/// A band with its unit ("-" for a dimensionless one is left out).
-fn band_text(band: f64, unit: &str) -> String {
-    if unit == "-" { format!("{band:.3e}") } else { format!("{band:.3e} {unit}") }
 }
 
 fn pct(k: usize, n: usize) -> f64 {
@@ -562,7 +561,9 @@ fn metric_unit(metric: &str) -> &'static str {
     }
 }
 
-/// Draw the campaign figures into `dir`. The paired figures need both controllers.
+/// Draw the campaign figures into `dir`. The paired figures need both controllers;
+/// `fig_success_vs_parameter` a varying parameter and at least
+/// `success::MIN_SUCCESS_RUNS` drawn runs.
 pub fn campaign_figures(dir: &OutputDir, f: &CampaignFigures) -> Result<Vec<Drawn>, OutputError> {
     let scope = f.data.scope();
     let caption = |text: &str| if scope.is_empty() { text.to_string() } else { format!("{text} Drawn from{scope}.") };
@@ -589,6 +590,8 @@ pub fn campaign_figures(dir: &OutputDir, f: &CampaignFigures) -> Result<Vec<Draw
         let top = caption("The strongest parameters against the metric each affects most, both controllers.");
         drawn.push(write_figure(dir, CAMPAIGN_FIGURES[5], top, &TopFigure { f, panels })?);
     }
+    let success = super::success::success_figure(dir, f.data, f.sensitivity, f.runs, f.success_parameter, f.bands)?;
+    drawn.extend(success);
     Ok(drawn)
 }
 

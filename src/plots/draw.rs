@@ -31,6 +31,11 @@ pub(crate) fn shade(c: RGBColor, k: usize) -> RGBColor {
     RGBColor(m(c.0), m(c.1), m(c.2))
 }
 
+/// A band with its unit ("-" for a dimensionless one is left out).
+pub(crate) fn band_text(band: f64, unit: &str) -> String {
+    if unit == "-" { format!("{band:.3e}") } else { format!("{band:.3e} {unit}") }
+}
+
 /// Register the embedded font once, before the first drawing.
 pub(crate) fn fonts() {
     static DONE: OnceLock<()> = OnceLock::new();

@@ -1,6 +1,7 @@
 //! Figures (PNG and SVG) with plotters: the `prox-mc sim` counterparts of the paper's
 //! Figs. 3-10 (`sim`), the distributions and sensitivities of a campaign (`campaign`),
-//! the objective and Pareto front of a gain search (`tune`).
+//! a campaign's settled fractions against one parameter (`success`), the objective and
+//! Pareto front of a gain search (`tune`).
 //!
 //! Text is drawn with ab_glyph from the DejaVu Sans font embedded by the `dejavu` crate
 //! (registered once as "sans-serif"), so no system font library is needed and figures
@@ -11,11 +12,16 @@
 mod campaign;
 mod draw;
 mod sim;
+mod success;
 mod tune;
 
 pub use campaign::{CAMPAIGN_FIGURES, CampaignFigures, MAX_POINTS, campaign_figures};
 pub use draw::{AFT_COLOUR, Drawn, FIGURE_PX, PD_COLOUR, colour};
 pub use sim::{SIM_FIGURES, sim_figures};
+pub use success::{
+    Choice, MIN_SUCCESS_RUNS, SUCCESS_BINS, SUCCESS_FIGURE, SuccessBin, SuccessParameter, bin_count, success_bins,
+    success_figure, success_parameter,
+};
 pub use tune::{TUNE_FIGURES, tune_figures};
 
 #[cfg(test)]

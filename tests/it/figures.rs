@@ -370,3 +370,157 @@ fn a_grid_without_the_base_gains_is_still_a_heatmap() {
     assert_svg(&out.join("fig_tune_objective.svg"), &["objective over k2 and alpha", "off the grid: paper gains"]);
     drop(tmp);
 }
+
+/// Oracle: the bins `fig_success_vs_parameter` plots, recomputed from runs.parquet. The
+/// parameter (the top row of sensitivity.parquet, the target's tumble rate) is computed
+/// from its three drawn components; each bin's runs are found by its value range, their
+/// settled counts by status and null settling times, per controller by name; the bounds
+/// by the textbook Wilson score formula. The bins must be equal-count (the tumble rate
+/// has no ties), ordered, disjoint and cover every drawn run.
+#[test]
+fn success_vs_parameter_bins_match_a_recomputation_from_runs_parquet() {
+    use prox_mc::control::ControllerKind::{Aft, PdHinf};
+    use prox_mc::plots::{Choice, SUCCESS_FIGURE, bin_count, success_bins, success_parameter};
+    use prox_mc::sensitivity::{CampaignData, Sensitivity};
+    let f = flown();
+    let path = f.out.join("runs.parquet");
+    let source = ParquetColumns::new(&path);
+    let data = CampaignData::read(&source, &[Aft, PdHinf]).unwrap();
+    let s = Sensitivity::compute(&source, &data).unwrap();
+    let p = success_parameter(None, &s).unwrap();
+    let sens = read_parquet(&f.out.join("sensitivity.parquet"));
+    assert_eq!((p.name.as_str(), p.choice), (texts(&sens, "parameter")[0].as_str(), Choice::Strongest));
+    assert_eq!(p.label(), "target_rate_norm_rad_s [rad/s]");
+
+    let runs = read_parquet(&path);
+    let (ctrl, status) = (texts(&runs, "controller"), texts(&runs, "status"));
+    let rows_of = |c: &str| -> Vec<usize> { (0..runs.height()).filter(|&i| ctrl[i] == c).collect() };
+    let (aft, pd) = (rows_of("aft"), rows_of("pd_hinf"));
+    let w: Vec<Vec<Option<f64>>> = (1..=3).map(|k| f64s(&runs, &format!("p_target_rate_rad_s_{k}"))).collect();
+    let rate = |row: usize| -> f64 { (0..3).map(|k| w[k][row].unwrap().powi(2)).sum::<f64>().sqrt() };
+    // run r is aft[r] and pd[r]; its scenario was drawn unless sample_failed
+    let drawn: Vec<usize> = (0..aft.len()).filter(|&r| status[aft[r]] != "sample_failed").collect();
+    let m = drawn.len();
+    assert!(m >= 50, "{m} drawn runs");
+
+    let x = data.parameter(&source, &p.name).unwrap();
+    let bins = success_bins(&data, &x, bin_count(m)).unwrap();
+    assert_eq!(bins.len(), 10, "60 runs: ten bins");
+    let sizes: Vec<usize> = bins.iter().map(|b| b.n).collect();
+    assert_eq!(sizes.iter().sum::<usize>(), m, "every drawn run in one bin: {sizes:?}");
+    assert!(sizes.iter().max().unwrap() - sizes.iter().min().unwrap() <= 1, "equal-count: {sizes:?}");
+    assert!(bins.windows(2).all(|b| b[0].hi < b[1].lo), "ordered and disjoint");
+
+    let z = 1.959_963_984_540_054f64;
+    let wilson = |k: f64, n: f64| -> (f64, f64) {
+        let p = k / n;
+        let centre = p + z * z / (2.0 * n);
+        let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+        ((centre - half) / (1.0 + z * z / n), (centre + half) / (1.0 + z * z / n))
+    };
+    let (mut below_one, mut above_zero, mut varies) = (0, 0, 0);
+    for b in &bins {
+        let inside: Vec<usize> = drawn.iter().copied().filter(|&r| (b.lo..=b.hi).contains(&rate(aft[r]))).collect();
+        assert_eq!(inside.len(), b.n, "bin {}..{}", b.lo, b.hi);
+        let mut v: Vec<f64> = inside.iter().map(|&r| rate(aft[r])).collect();
+        v.sort_by(f64::total_cmp);
+        let median = if v.len() % 2 == 1 { v[v.len() / 2] } else { (v[v.len() / 2 - 1] + v[v.len() / 2]) / 2.0 };
+        assert!((b.median - median).abs() < 1e-15, "{} vs {median}", b.median);
+        for (c, rows) in [&aft, &pd].into_iter().enumerate() {
+            for (e, name) in prox_mc::sim::ERROR_NAMES.iter().enumerate() {
+                let t = f64s(&runs, &format!("{name}_settle_s"));
+                let k = inside.iter().filter(|&&r| status[rows[r]] == "ok" && t[rows[r]].is_some()).count();
+                assert_eq!(b.settled[c][e], k, "controller {c} {name}, bin {}..{}", b.lo, b.hi);
+                let (frac, lo, hi) = b.fraction(c, e);
+                let (want_lo, want_hi) = wilson(k as f64, b.n as f64);
+                assert_eq!(frac, k as f64 / b.n as f64);
+                assert!((lo - want_lo).abs() < 1e-12 && (hi - want_hi).abs() < 1e-12, "{lo} {hi}");
+                below_one += usize::from(k < b.n);
+                above_zero += usize::from(k > 0);
+            }
+        }
+    }
+    // not a vacuous check: at the 10 s horizon some errors settle in some bins only
+    for c in 0..2 {
+        for e in 0..4 {
+            varies += usize::from(bins.iter().any(|b| b.settled[c][e] * bins[0].n != bins[0].settled[c][e] * b.n));
+        }
+    }
+    assert!(below_one > 0 && above_zero > 0 && varies > 0, "{below_one} {above_zero} {varies}");
+
+    assert_png(&f.out.join(format!("{SUCCESS_FIGURE}.png")));
+    let title = format!("Settled fraction against {}: {m} drawn runs in 10 equal-count bins", p.label());
+    assert_svg(&f.out.join(format!("{SUCCESS_FIGURE}.svg")), &[&title, "fraction q_e settled", "AFT", "PD-H∞"]);
+    let html = assert_report(&f.out, &CAMPAIGN_FIGURES, &[]);
+    let at = html.find(&format!("<figure id=\"{SUCCESS_FIGURE}\">")).expect("the figure is in the report");
+    let caption = html[at..].split("<figcaption>").nth(1).unwrap().split("</figcaption>").next().unwrap();
+    assert!(caption.contains(&format!("<b>{SUCCESS_FIGURE}</b>")), "{caption}");
+    assert!(caption.contains("Wilson 95%") && caption.contains("strongest rank correlation"), "{caption}");
+}
+
+/// A parameter named by the campaign is drawn with its unit; a name that is no parameter
+/// draws nothing.
+#[test]
+fn success_vs_parameter_draws_the_named_parameter_or_nothing() {
+    use prox_mc::control::ControllerKind::{Aft, PdHinf};
+    use prox_mc::output::OutputDir;
+    use prox_mc::plots::{SUCCESS_FIGURE, success_figure};
+    use prox_mc::sensitivity::{CampaignData, Sensitivity};
+    let f = flown();
+    let source = ParquetColumns::new(&f.out.join("runs.parquet"));
+    let data = CampaignData::read(&source, &[Aft, PdHinf]).unwrap();
+    let s = Sensitivity::compute(&source, &data).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = OutputDir::prepare(&tmp.path().join("out"), false).unwrap();
+    let bands = [5e-3, 2e-3, 0.09, 0.05];
+    let png = dir.path().join(format!("{SUCCESS_FIGURE}.png"));
+    assert_eq!(success_figure(&dir, &data, &s, &source, Some("p_no_such_parameter"), bands).unwrap(), None);
+    assert!(!png.exists());
+    let drawn = success_figure(&dir, &data, &s, &source, Some("p_chaser_mass_kg"), bands).unwrap().unwrap();
+    assert!(drawn.caption.contains("p_chaser_mass_kg [kg]") && drawn.caption.contains("success_parameter"));
+    assert_png(&png);
+    assert_svg(&dir.path().join(format!("{SUCCESS_FIGURE}.svg")), &["p_chaser_mass_kg [kg]", "v_e: settled"]);
+    // a choice of three values: one bin per value, whatever the bin count
+    let torque = "p_disturbance_torque_frequency_rad_s";
+    let drawn = success_figure(&dir, &data, &s, &source, Some(torque), bands).unwrap().unwrap();
+    assert!(drawn.caption.contains("in 3 quantile bins of"), "{}", drawn.caption);
+}
+
+/// Below twenty drawn runs there is no figure and no report entry, and the rest of the
+/// campaign is written as usual; at twenty it is drawn, but not for a parameter the
+/// campaign does not disperse.
+#[test]
+fn success_vs_parameter_is_skipped_below_twenty_runs_or_for_a_fixed_parameter() {
+    use prox_mc::control::ControllerKind::{Aft, PdHinf};
+    use prox_mc::output::OutputDir;
+    use prox_mc::plots::success_figure;
+    use prox_mc::sensitivity::{CampaignData, Sensitivity};
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("smoke.yaml");
+    std::fs::write(&file, short_smoke(&smoke_text())).unwrap();
+    for (runs, drawn) in [("8", false), ("20", true)] {
+        let out = tmp.path().join(format!("out{runs}"));
+        let o = prox_mc(
+            &["run", file.to_str().unwrap(), "--runs", runs, "--quiet", "--out", out.to_str().unwrap()],
+            tmp.path(),
+        );
+        // the gates are for the 40 s horizon: they fail at 1 s (exit 1), which is fine
+        assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
+        assert!(out.join("fig_settle_ecdf.png").exists());
+        for ext in ["png", "svg"] {
+            assert_eq!(out.join(format!("fig_success_vs_parameter.{ext}")).exists(), drawn, "{runs} runs, .{ext}");
+        }
+        let html = read(&out.join("report.html"));
+        assert_eq!(html.contains("<figure id=\"fig_success_vs_parameter\">"), drawn, "{runs} runs");
+    }
+    // ci_smoke fixes the target's position
+    let source = ParquetColumns::new(&tmp.path().join("out20/runs.parquet"));
+    let data = CampaignData::read(&source, &[Aft, PdHinf]).unwrap();
+    let s = Sensitivity::compute(&source, &data).unwrap();
+    let fixed = "p_target_position_m_1";
+    assert!(PARAM_NAMES.iter().any(|p| p == fixed) && s.rows.iter().all(|r| r.name != fixed));
+    let dir = OutputDir::prepare(&tmp.path().join("fixed"), false).unwrap();
+    assert_eq!(success_figure(&dir, &data, &s, &source, Some(fixed), [1.0; 4]).unwrap(), None);
+    assert!(!dir.path().join("fig_success_vs_parameter.png").exists());
+    assert!(success_figure(&dir, &data, &s, &source, Some("p_chaser_mass_kg"), [1.0; 4]).unwrap().is_some());
+}

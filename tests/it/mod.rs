@@ -6,6 +6,7 @@ mod config;
 mod durable;
 mod figures;
 mod hardened;
+mod hardware;
 mod integrity;
 mod lanes;
 mod layers;

@@ -5,6 +5,7 @@ use crate::control::{Aft, Controller, ControllerKind, ControllerSpec, Measuremen
 use crate::dynamics::body::{BodyParams, body_derivative, renormalise};
 use crate::dynamics::disturbance::{HarmonicLanes, Wrenches, scaled_lanes};
 use crate::dynamics::{BodyState, RelativeErrors, relative_errors};
+use crate::hardware::Hardware;
 use crate::integrate::{Ode, OdeState, rk4_step};
 use crate::lanes::{MAX_LANES, Real, WideF64x4, all_lanes, gather};
 use crate::metrics::{EffortSummary, ErrorObserver, ErrorSummary};
@@ -12,6 +13,8 @@ use crate::scenario::{Scenario, SimOptions};
 use nalgebra::{Matrix3, Quaternion, Vector3};
 use simba::simd::SimdValue;
 use std::cell::Cell;
+
+pub mod sampled;
 
 /// The four errors, in the order used everywhere (columns, tables, arrays).
 pub const ERROR_NAMES: [&str; 4] = ["q_e", "w_e", "r_e", "v_e"];
@@ -103,8 +106,15 @@ impl RunMetrics {
 pub struct RunMetrics {
     /// in the order of [`ERROR_NAMES`]
     pub errors: [ErrorSummary; 4],
+    /// of the applied force and torque
     pub effort: EffortSummary,
+    /// with `actuators:`, `[force, torque]` saturated fractions: the fraction of control
+    /// periods in which any axis (or the norm) was at its limit ([`SATURATION_NAMES`])
+    pub saturation: Option<[f64; 2]>,
 }
+
+/// The runs.parquet columns of [`RunMetrics::saturation`], present with `actuators:`.
+pub const SATURATION_NAMES: [&str; 2] = ["force_saturated_fraction", "torque_saturated_fraction"];
 
 /// One row of runs.parquet. A diverged run has no metrics: they are null, never mixed
 /// into statistics.
@@ -364,6 +374,16 @@ pub struct Sample<'a> {
     pub wrench: &'a Wrench,
     /// `chi(t)` and the adaptive estimates, when the controller has them
     pub diagnostics: Option<(f64, [f64; N_ESTIMATES])>,
+    /// with flight software: the controller's held command and the measurement it used
+    pub hardware: Option<SampleHardware<'a>>,
+}
+
+/// What the sampled-data loop adds to a sample.
+pub struct SampleHardware<'a> {
+    /// the controller's command, before the actuators (held since the last control instant)
+    pub command: &'a Wrench,
+    /// the (corrupted) measurement the command was computed from; `None` before the first
+    pub measured: Option<&'a Measurement>,
 }
 
 /// Sees the run as it is flown. `wants` is asked first, so that a sparse observer costs
@@ -397,6 +417,20 @@ pub struct TraceRow {
     pub tau_b: [f64; 3],
     pub chi: Option<f64>,
     pub estimates: Option<[f64; N_ESTIMATES]>,
+    /// with flight software: the command and what the controller measured
+    pub hardware: Option<TraceHardware>,
+}
+
+/// The sampled-data columns of a trace row (chaser-frame components, SI units).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TraceHardware {
+    /// [N] the controller's command before the actuators
+    pub f_cmd: [f64; 3],
+    /// [N m]
+    pub tau_cmd: [f64; 3],
+    /// the measured `[r_e, v_e, q_e (vector part), w_e, w, v]` the command used (NaN
+    /// before the first measurement)
+    pub measured: [[f64; 3]; 6],
 }
 
 /// Stores every `every`-th step.
@@ -428,6 +462,14 @@ impl Observer for Trace {
             tau_b: v(&s.wrench.tau_b),
             chi: s.diagnostics.map(|d| d.0),
             estimates: s.diagnostics.map(|d| d.1),
+            hardware: s.hardware.as_ref().map(|hw| TraceHardware {
+                f_cmd: v(&hw.command.f_b),
+                tau_cmd: v(&hw.command.tau_b),
+                measured: match hw.measured {
+                    Some(m) => [v(&m.r_e), v(&m.v_e), v(&m.q_e.imag()), v(&m.w_e), v(&m.w_b), v(&m.v_b)],
+                    None => [[f64::NAN; 3]; 6],
+                },
+            }),
         });
     }
 }
@@ -448,12 +490,13 @@ pub fn fly_observed<O: Observer>(
 ) -> RunRecord {
     let p_t = scenario.docking_offset_t_m;
     let kind = spec.kind();
+    let hardware = [&scenario.hardware];
     let [(status, metrics), ..] = match *spec {
         ControllerSpec::Aft { gains, initial } => {
-            integrate_loop(ClosedLoop::new(scenario, Aft::new(gains, initial, p_t)), kind, opts, obs)
+            fly_loop(ClosedLoop::new(scenario, Aft::new(gains, initial, p_t)), &hardware, kind, opts, obs)
         }
         ControllerSpec::PdHinf { gains } => {
-            integrate_loop(ClosedLoop::new(scenario, PdHinf::new(gains)), kind, opts, obs)
+            fly_loop(ClosedLoop::new(scenario, PdHinf::new(gains)), &hardware, kind, opts, obs)
         }
     };
     RunRecord { run, controller: kind, status, metrics }
@@ -476,20 +519,41 @@ pub const LANE_GROUP: usize = 4;
 pub fn fly_lanes(runs: &[(u64, &Scenario)], spec: &ControllerSpec, opts: &SimOptions) -> Vec<RunRecord> {
     assert!(!runs.is_empty() && runs.len() <= LANE_GROUP, "1..={LANE_GROUP} scenarios per lane group");
     let lanes: [&Scenario; LANE_GROUP] = std::array::from_fn(|i| runs.get(i).unwrap_or(&runs[0]).1);
+    let hardware: [&Hardware; LANE_GROUP] = lanes.map(|s| &s.hardware);
     let kind = spec.kind();
     let results = match *spec {
         ControllerSpec::Aft { gains, initial } => {
             let p_t = gather::<WideF64x4, 3, 1>(|i| lanes[i].docking_offset_t_m);
-            integrate_loop(ClosedLoop::gather(&lanes, Aft::new(gains, initial, p_t)), kind, opts, &mut NoTrace)
+            fly_loop(ClosedLoop::gather(&lanes, Aft::new(gains, initial, p_t)), &hardware, kind, opts, &mut NoTrace)
         }
-        ControllerSpec::PdHinf { gains } => {
-            integrate_loop(ClosedLoop::<_, WideF64x4>::gather(&lanes, PdHinf::new(gains)), kind, opts, &mut NoTrace)
-        }
+        ControllerSpec::PdHinf { gains } => fly_loop(
+            ClosedLoop::<_, WideF64x4>::gather(&lanes, PdHinf::new(gains)),
+            &hardware,
+            kind,
+            opts,
+            &mut NoTrace,
+        ),
     };
     runs.iter()
         .zip(results)
         .map(|(&(run, _), (status, metrics))| RunRecord { run, controller: kind, status, metrics })
         .collect()
+}
+
+/// Fly the ideal loop, or the sampled-data loop when the lanes have flight software (all
+/// or none of them, with one schedule: `campaign` groups them so).
+fn fly_loop<C: Controller<T>, T: Real, O: Observer>(
+    sys: ClosedLoop<C, T>,
+    hardware: &[&Hardware],
+    kind: ControllerKind,
+    opts: &SimOptions,
+    obs: &mut O,
+) -> [LaneResult; MAX_LANES] {
+    if hardware[0].flight_software.is_some() {
+        sampled::integrate_sampled(sys, hardware, kind, opts, obs)
+    } else {
+        integrate_loop(sys, kind, opts, obs)
+    }
 }
 
 /// The divergence check of one lane: the state's finiteness and the sanity bounds on the
@@ -512,6 +576,118 @@ fn divergence(x_finite: bool, norms: [f64; 3], opts: &SimOptions) -> Option<Stri
 /// The outcome of one lane.
 type LaneResult = (RunStatus, Option<RunMetrics>);
 
+/// The online scoring of every lane of a loop: the divergence check, the error observers,
+/// the wrench peaks and the trace observer, step by step. The ideal and the sampled-data
+/// loops share it, so a metric means the same in both.
+struct Scorer {
+    observers: [[ErrorObserver; 4]; MAX_LANES],
+    f_peak: [f64; MAX_LANES],
+    tau_peak: [f64; MAX_LANES],
+    diverged: [Option<RunStatus>; MAX_LANES],
+    lanes: usize,
+    all: u32,
+    /// bit `i`: lane `i` is still flying
+    flying: u32,
+    /// the divergence bounds
+    opts: SimOptions,
+}
+
+impl Scorer {
+    fn new(opts: &SimOptions, lanes: usize) -> Self {
+        let h = opts.step_s;
+        let window_start = opts.horizon_s - opts.final_window_s - 1e-9 * h;
+        let b = &opts.bands;
+        let new_observers =
+            || [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s].map(|band| ErrorObserver::new(band, window_start));
+        let all = all_lanes(lanes);
+        Self {
+            observers: std::array::from_fn(|_| new_observers()),
+            f_peak: [0.0; MAX_LANES],
+            tau_peak: [0.0; MAX_LANES],
+            diverged: Default::default(),
+            lanes,
+            all,
+            flying: all,
+            opts: *opts,
+        }
+    }
+
+    /// Score step `k` at `t` [s]: `finite` is the mask of lanes whose state and derivative
+    /// are finite, `aux` what the first RK4 stage saw. `trace(i, errors, wrench)` hands a
+    /// wanted sample of lane `i` to the observer.
+    #[inline]
+    fn step<T: Real, O: Observer>(
+        &mut self,
+        k: usize,
+        t: f64,
+        finite: u32,
+        aux: &LoopAux<T>,
+        obs: &mut O,
+        mut trace: impl FnMut(&mut O, usize, &RelativeErrors, &Wrench),
+    ) {
+        let e = &aux.errors;
+        let norms = [e.r_e.norm(), e.v_e.norm(), e.w_e.norm()];
+        for i in 0..self.lanes {
+            if self.flying >> i & 1 == 0 {
+                continue;
+            }
+            if let Some(reason) = divergence(finite >> i & 1 == 1, norms.map(|v| v.lane(i)), &self.opts) {
+                self.diverged[i] = Some(RunStatus::Diverged { at_s: t, reason });
+                self.flying &= !(1 << i);
+                continue;
+            }
+            for (o, v) in self.observers[i].iter_mut().zip([e.q_e.imag(), e.w_e, e.r_e, e.v_e]) {
+                o.sample(t, &lane_vector(&v, i));
+            }
+            self.f_peak[i] = self.f_peak[i].max(aux.f_norm_n.lane(i));
+            self.tau_peak[i] = self.tau_peak[i].max(aux.tau_norm_nm.lane(i));
+            if obs.wants(k) {
+                let wrench = Wrench { f_b: lane_vector(&aux.wrench.f_b, i), tau_b: lane_vector(&aux.wrench.tau_b, i) };
+                trace(obs, i, &lane_errors(e, i), &wrench);
+            }
+        }
+    }
+
+    /// The result of every lane, with the effort integrals `[int |f|, int |tau|,
+    /// int |f|/m]` of the final state and the saturated fractions of lane `i`, if any.
+    fn finish<T: Real>(
+        mut self,
+        effort: &Vector3<T>,
+        saturation: impl Fn(usize) -> Option<[f64; 2]>,
+    ) -> [LaneResult; MAX_LANES] {
+        std::array::from_fn(|i| match self.diverged[i].take() {
+            Some(status) => (status, None),
+            None if i >= self.lanes => (RunStatus::Ok, None),
+            None => {
+                let metrics = RunMetrics {
+                    errors: self.observers[i].clone().map(|o| o.finish()),
+                    effort: EffortSummary {
+                        force_impulse_ns: effort.x.lane(i),
+                        torque_impulse_nms: effort.y.lane(i),
+                        force_peak_n: self.f_peak[i],
+                        torque_peak_nm: self.tau_peak[i],
+                        delta_v_m_s: effort.z.lane(i),
+                    },
+                    saturation: saturation(i),
+                };
+                (RunStatus::Ok, Some(metrics))
+            }
+        })
+    }
+}
+
+/// What a diverged lane is held at: its initial state, or a state at rest where even
+/// that is not finite.
+fn hold_state<A: OdeState, T: Real>(x0: &LoopState<A, T>, adaptive0: A) -> LoopState<A, T> {
+    let rest = LoopState {
+        chaser: BodyState::rest(),
+        target: BodyState::rest(),
+        adaptive: adaptive0,
+        effort: Vector3::zeros(),
+    };
+    x0.blend(x0.finite_lanes(), &rest)
+}
+
 /// Fly the loop over the horizon and score every lane; entries past `<T as SimdValue>::LANES` are
 /// unused. The observer sees every lane that is still flying.
 fn integrate_loop<C: Controller<T>, T: Real, O: Observer>(
@@ -522,81 +698,31 @@ fn integrate_loop<C: Controller<T>, T: Real, O: Observer>(
 ) -> [LaneResult; MAX_LANES] {
     let h = opts.step_s;
     let n = opts.steps();
-    let window_start = opts.horizon_s - opts.final_window_s - 1e-9 * h;
-    let b = &opts.bands;
-    let new_observers = || [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s].map(|band| ErrorObserver::new(band, window_start));
-    let mut observers: [_; MAX_LANES] = std::array::from_fn(|_| new_observers());
-    let (mut f_peak, mut tau_peak) = ([0.0f64; MAX_LANES], [0.0f64; MAX_LANES]);
-    let mut diverged: [Option<RunStatus>; MAX_LANES] = Default::default();
-    let all = all_lanes(<T as SimdValue>::LANES);
-    let mut flying = all;
+    let mut scorer = Scorer::new(opts, <T as SimdValue>::LANES);
     let x0 = sys.initial_state();
-    // What a diverged lane is held at: its initial state, or a state at rest where even
-    // that is not finite.
-    let rest = LoopState {
-        chaser: BodyState::rest(),
-        target: BodyState::rest(),
-        adaptive: sys.controller.initial(),
-        effort: Vector3::zeros(),
-    };
-    let hold = x0.blend(x0.finite_lanes(), &rest);
+    let hold = hold_state(&x0, sys.controller.initial());
     let mut x = x0;
     for k in 0..=n {
         let t = k as f64 * h;
         let (k1, aux) = sys.deriv(t, &x);
         let finite = x.finite_lanes() & k1.finite_lanes();
-        let e = &aux.errors;
-        let norms = [e.r_e.norm(), e.v_e.norm(), e.w_e.norm()];
-        for i in 0..<T as SimdValue>::LANES {
-            if flying >> i & 1 == 0 {
-                continue;
-            }
-            if let Some(reason) = divergence(finite >> i & 1 == 1, norms.map(|v| v.lane(i)), opts) {
-                diverged[i] = Some(RunStatus::Diverged { at_s: t, reason });
-                flying &= !(1 << i);
-                continue;
-            }
-            for (o, v) in observers[i].iter_mut().zip([e.q_e.imag(), e.w_e, e.r_e, e.v_e]) {
-                o.sample(t, &lane_vector(&v, i));
-            }
-            f_peak[i] = f_peak[i].max(aux.f_norm_n.lane(i));
-            tau_peak[i] = tau_peak[i].max(aux.tau_norm_nm.lane(i));
-            if obs.wants(k) {
-                let diagnostics = sys.controller.diagnostics(t, &x.adaptive, i);
-                let wrench = Wrench { f_b: lane_vector(&aux.wrench.f_b, i), tau_b: lane_vector(&aux.wrench.tau_b, i) };
-                let errors = lane_errors(e, i);
-                obs.sample(kind, &Sample { t_s: t, step: k, errors: &errors, wrench: &wrench, diagnostics });
-            }
-        }
-        if flying == 0 || k == n {
+        scorer.step(k, t, finite, &aux, obs, |obs, i, errors, wrench| {
+            let diagnostics = sys.controller.diagnostics(t, &x.adaptive, i);
+            obs.sample(kind, &Sample { t_s: t, step: k, errors, wrench, diagnostics, hardware: None });
+        });
+        if scorer.flying == 0 || k == n {
             break;
         }
         x = rk4_step(&sys, t, &x, &k1, h);
-        if flying != all {
+        if scorer.flying != scorer.all {
             // A diverged lane is held at its initial state (at rest where that is not
             // finite) instead of running on to inf and NaN. Lanes never mix, so this is
             // hygiene, not correctness: its derivative may still be non-finite, and it
             // is no longer looked at.
-            x = x.blend(flying, &hold);
+            x = x.blend(scorer.flying, &hold);
         }
     }
-    std::array::from_fn(|i| match diverged[i].take() {
-        Some(status) => (status, None),
-        None if i >= <T as SimdValue>::LANES => (RunStatus::Ok, None),
-        None => {
-            let metrics = RunMetrics {
-                errors: observers[i].clone().map(|o| o.finish()),
-                effort: EffortSummary {
-                    force_impulse_ns: x.effort.x.lane(i),
-                    torque_impulse_nms: x.effort.y.lane(i),
-                    force_peak_n: f_peak[i],
-                    torque_peak_nm: tau_peak[i],
-                    delta_v_m_s: x.effort.z.lane(i),
-                },
-            };
-            (RunStatus::Ok, Some(metrics))
-        }
-    })
+    scorer.finish(&x.effort, |_| None)
 }
 
 #[cfg(test)]
