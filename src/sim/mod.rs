@@ -307,12 +307,6 @@ impl<C: Controller<T>, T: Real> ClosedLoop<C, T> {
             effort: Vector3::zeros(),
         }
     }
-
-    /// The disturbance harmonics of every lane at `t_s` (one `sin_cos` kernel each).
-    #[inline]
-    fn harmonics_at(&self, t_s: f64) -> Wrenches<T> {
-        (self.params.force.at(t_s), self.params.torque.at(t_s))
-    }
 }
 
 /// Lane `i` of a vector.
@@ -345,18 +339,7 @@ impl<C: Controller<T>, T: Real> Ode for ClosedLoop<C, T> {
         let errors = relative_errors(&x.chaser, &x.target, &p.p_t_t);
         let meas = Self::measure(t, &x.chaser, &errors);
         let (wrench, a_dot) = self.controller.command(&meas, &x.adaptive);
-        let harmonics = self.harmonics.get(t, || self.harmonics_at(t));
-        let (d_f, d_tau) = scaled_lanes(p.state_dependent, harmonics, &x.chaser.v_b, &x.chaser.w_b);
-        let f_norm = wrench.f_b.norm();
-        let tau_norm = wrench.tau_b.norm();
-        let zero = Vector3::zeros();
-        let dx = LoopState {
-            chaser: body_derivative(&p.chaser, &x.chaser, &(wrench.f_b + d_f), &(wrench.tau_b + d_tau)),
-            target: body_derivative(&p.target, &x.target, &zero, &zero),
-            adaptive: a_dot,
-            effort: Vector3::new(f_norm, tau_norm, f_norm / p.chaser.mass_kg),
-        };
-        (dx, LoopAux { errors, wrench, f_norm_n: f_norm, tau_norm_nm: tau_norm })
+        truth_derivative(p, &self.harmonics, t, x, wrench, errors, a_dot)
     }
 
     #[inline]
@@ -364,6 +347,34 @@ impl<C: Controller<T>, T: Real> Ode for ClosedLoop<C, T> {
         renormalise(&mut x.chaser);
         renormalise(&mut x.target);
     }
+}
+
+/// The truth model's derivative (eqs. 1-8 for both bodies, the disturbance on the chaser)
+/// under the applied `wrench`, with the effort integrands and `a_dot` as the derivative of
+/// the controller's part of the state: what the continuous loop and the sampled-data
+/// plant (`sampled`) share, operation for operation.
+#[inline(always)]
+fn truth_derivative<A: OdeState, T: Real>(
+    p: &LoopParams<T>,
+    memo: &HarmonicMemo<T>,
+    t: f64,
+    x: &LoopState<A, T>,
+    wrench: Wrench<T>,
+    errors: RelativeErrors<T>,
+    a_dot: A,
+) -> (LoopState<A, T>, LoopAux<T>) {
+    let harmonics = memo.get(t, || (p.force.at(t), p.torque.at(t)));
+    let (d_f, d_tau) = scaled_lanes(p.state_dependent, harmonics, &x.chaser.v_b, &x.chaser.w_b);
+    let f_norm = wrench.f_b.norm();
+    let tau_norm = wrench.tau_b.norm();
+    let zero = Vector3::zeros();
+    let dx = LoopState {
+        chaser: body_derivative(&p.chaser, &x.chaser, &(wrench.f_b + d_f), &(wrench.tau_b + d_tau)),
+        target: body_derivative(&p.target, &x.target, &zero, &zero),
+        adaptive: a_dot,
+        effort: Vector3::new(f_norm, tau_norm, f_norm / p.chaser.mass_kg),
+    };
+    (dx, LoopAux { errors, wrench, f_norm_n: f_norm, tau_norm_nm: tau_norm })
 }
 
 /// One sample handed to an observer, at an integration step.

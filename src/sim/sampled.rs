@@ -75,19 +75,7 @@ impl<T: Real> Ode for Plant<'_, T> {
     fn deriv(&self, t: f64, x: &Self::State) -> (Self::State, LoopAux<T>) {
         let p = self.params;
         let errors = relative_errors(&x.chaser, &x.target, &p.p_t_t);
-        let wrench = self.applied(t);
-        let harmonics = self.harmonics.get(t, || (p.force.at(t), p.torque.at(t)));
-        let (d_f, d_tau) = scaled_lanes(p.state_dependent, harmonics, &x.chaser.v_b, &x.chaser.w_b);
-        let f_norm = wrench.f_b.norm();
-        let tau_norm = wrench.tau_b.norm();
-        let zero = Vector3::zeros();
-        let dx = LoopState {
-            chaser: body_derivative(&p.chaser, &x.chaser, &(wrench.f_b + d_f), &(wrench.tau_b + d_tau)),
-            target: body_derivative(&p.target, &x.target, &zero, &zero),
-            adaptive: SVector::zeros(),
-            effort: Vector3::new(f_norm, tau_norm, f_norm / p.chaser.mass_kg),
-        };
-        (dx, LoopAux { errors, wrench, f_norm_n: f_norm, tau_norm_nm: tau_norm })
+        truth_derivative(p, self.harmonics, t, x, self.applied(t), errors, SVector::zeros())
     }
 
     #[inline]
