@@ -266,10 +266,6 @@ pub struct Hardware {
     pub navigation: Option<Navigation>,
 }
 
-fn draw_vec(v: &Vec3Spec, seed: u64, run: u64, path: &str) -> Vector3<f64> {
-    v.draw(seed, run, path)
-}
-
 fn centre_vec(v: &Vec3Spec) -> Vector3<f64> {
     // validation refuses the forms without a centre (uniform directions) in these sections
     v.center().unwrap_or_else(Vector3::zeros)
@@ -284,7 +280,7 @@ impl HardwareSpec {
     /// Draw run `run`'s hardware (`nominal`: every distribution at its centre).
     pub fn draw(&self, seed: u64, run: u64, nominal: bool) -> Hardware {
         let scalar = |s: &Scalar, path: &str| if nominal { s.center() } else { s.draw(seed, run, path) };
-        let vec = |v: &Vec3Spec, path: &str| if nominal { centre_vec(v) } else { draw_vec(v, seed, run, path) };
+        let vec = |v: &Vec3Spec, path: &str| if nominal { centre_vec(v) } else { v.draw(seed, run, path) };
         Hardware {
             flight_software: self.flight_software.as_ref().map(|f| FlightSoftware {
                 rate_hz: scalar(&f.rate_hz, "flight_software.rate_hz"),
