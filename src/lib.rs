@@ -18,7 +18,7 @@ pub mod dynamics;
 pub mod integrate;
 /// `f64`, or four scenarios in SIMD lanes: the number type the physics is written over.
 pub mod lanes;
-/// Online settling, steady-state and effort metrics.
+/// Online settling, steady-state, effort and approach-safety metrics.
 pub mod metrics;
 /// `sig^alpha`, `tanh`, `exp`, `ln` written once over the lane type (fdlibm, branch-free).
 pub mod transcendental;
@@ -26,6 +26,8 @@ pub mod transcendental;
 // 2. Flight: the inputs of one run and its closed loop.
 /// Flight software, actuators and navigation: the optional real-vehicle sections.
 pub mod hardware;
+/// The keep-out sphere and approach corridor of the `safety:` section.
+pub mod safety;
 /// Keyed random streams and the campaign distributions.
 pub mod sampling;
 /// The concrete inputs of one run and the simulation options.

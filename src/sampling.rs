@@ -282,6 +282,29 @@ impl Scalar {
         }
     }
 
+    /// The largest value a draw can take (`+inf` for an unbounded normal or a log-normal).
+    pub fn highest(&self) -> f64 {
+        match self {
+            Self::Fixed(v) => *v,
+            Self::Normal { mean, std } => {
+                if *std == 0.0 {
+                    *mean
+                } else {
+                    f64::INFINITY
+                }
+            }
+            Self::Uniform { max, .. } | Self::TruncatedNormal { max, .. } => *max,
+            Self::LogNormal { sigma, median } => {
+                if *sigma == 0.0 {
+                    *median
+                } else {
+                    f64::INFINITY
+                }
+            }
+            Self::Choice(values) => values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        }
+    }
+
     /// The smallest value a draw can take (`-inf` for an unbounded normal).
     pub fn lowest(&self) -> f64 {
         match self {

@@ -3,6 +3,7 @@
 
 use crate::dynamics::{BodyState, Disturbance, DisturbanceModel, Harmonic, MassProperties};
 use crate::hardware::{Hardware, HardwareSpec};
+use crate::safety::{Safety, SafetySpec};
 use crate::sampling::{AttitudeSpec, InertiaSpec, Scalar, Vec3Spec};
 use nalgebra::Vector3;
 
@@ -23,6 +24,8 @@ pub struct Scenario {
     pub disturbance: Disturbance,
     /// flight software, actuators and navigation (all `None`: the paper's ideal loop)
     pub hardware: Hardware,
+    /// the keep-out sphere and the approach corridor the run is scored against
+    pub safety: Safety,
 }
 
 /// The settling bands, one per error, in that error's unit.
@@ -115,6 +118,8 @@ pub struct ScenarioSpec {
     pub torque: HarmonicSpec,
     /// the optional `flight_software:`, `actuators:` and `navigation:` sections
     pub hardware: HardwareSpec,
+    /// the optional `safety:` section (`None`: the defaults of `crate::safety`)
+    pub safety: Option<SafetySpec>,
 }
 
 /// Why a run's scenario could not be drawn.
@@ -183,18 +188,20 @@ impl ScenarioSpec {
     pub fn draw(&self, seed: u64, run: u64) -> Result<Scenario, SampleError> {
         let (chaser, chaser0) = self.chaser.draw(seed, run, "chaser")?;
         let (target, target0) = self.target.draw(seed, run, "target")?;
+        let docking_offset_t_m = self.docking_offset_m.draw(seed, run, "target.docking_offset_m");
         let scenario = Scenario {
             chaser,
             target,
             chaser0,
             target0,
-            docking_offset_t_m: self.docking_offset_m.draw(seed, run, "target.docking_offset_m"),
+            docking_offset_t_m,
             disturbance: Disturbance {
                 model: self.disturbance_model,
                 force: self.force.draw(seed, run, "disturbance.force", "amplitude_n"),
                 torque: self.torque.draw(seed, run, "disturbance.torque", "amplitude_nm"),
             },
             hardware: self.hardware.draw(seed, run, false),
+            safety: self.safety(seed, run, &docking_offset_t_m, false),
         };
         // Validation keeps every distribution in its domain, but an extreme one can still
         // overflow (a log-normal with a huge sigma, say): such a run is not flown.
@@ -202,11 +209,11 @@ impl ScenarioSpec {
         if let Some(k) = params.iter().position(|v| !v.is_finite()) {
             return Err(SampleError { path: PARAM_NAMES[k].clone(), reason: format!("drew {}", params[k]) });
         }
-        let hardware = self.hardware.values(&scenario.hardware);
-        if let Some(k) = hardware.iter().position(|v| v.is_nan()) {
+        let sections = self.section_values(&scenario);
+        if let Some(k) = sections.iter().position(|v| v.is_nan()) {
             return Err(SampleError {
-                path: self.hardware.param_names()[k].clone(),
-                reason: format!("drew {}", hardware[k]),
+                path: self.section_param_names()[k].clone(),
+                reason: format!("drew {}", sections[k]),
             });
         }
         for (body, mass) in
@@ -251,8 +258,39 @@ impl ScenarioSpec {
             docking_offset_t_m: docking,
             disturbance: Disturbance { model: self.disturbance_model, force, torque },
             hardware: self.hardware.draw(seed, 0, true),
+            safety: self.safety(seed, 0, &docking, true),
         })
     }
+
+    /// Run `run`'s safety parameters for docking offset `p_t_t` [m].
+    fn safety(&self, seed: u64, run: u64, p_t_t: &Vector3<f64>, nominal: bool) -> Safety {
+        self.safety.as_ref().map_or_else(|| Safety::default_for(p_t_t), |s| s.draw(seed, run, p_t_t, nominal))
+    }
+
+    /// The `p_*` columns of the optional sections, after those of [`PARAM_NAMES`]: the
+    /// hardware's ([`HardwareSpec::param_names`]), then `safety:`'s when it is given
+    /// (`crate::safety::PARAM_NAMES`). Empty for a campaign with none of them.
+    pub fn section_param_names(&self) -> Vec<String> {
+        section_param_names(&self.hardware, self.safety.is_some())
+    }
+
+    /// The values `scenario` applied, in the order of [`ScenarioSpec::section_param_names`].
+    pub fn section_values(&self, scenario: &Scenario) -> Vec<f64> {
+        let mut values = self.hardware.values(&scenario.hardware);
+        if self.safety.is_some() {
+            values.extend(SafetySpec::values(&scenario.safety));
+        }
+        values
+    }
+}
+
+/// [`ScenarioSpec::section_param_names`] of the given hardware, with or without `safety:`.
+pub fn section_param_names(hardware: &HardwareSpec, safety: bool) -> Vec<String> {
+    let mut names = hardware.param_names();
+    if safety {
+        names.extend(crate::safety::PARAM_NAMES.map(String::from));
+    }
+    names
 }
 
 /// Number of applied values of a scenario written as `p_*` columns.

@@ -6,7 +6,7 @@
 //! radix selection (8 bits of the order-preserving 64-bit key per pass, a 256-bin
 //! histogram per wanted rank). Memory is a few hundred kilobytes of histograms whatever
 //! the number of runs, and the results are exact, not sketches. A campaign's scan is
-//! `output::Spool`, a fixed-width file of every run's metric values (290 bytes per run
+//! `output::Spool`, a fixed-width file of every run's metric values (362 bytes per run
 //! with two controllers); a tune candidate's is its sides in memory ([`statistics_of`]).
 //! This module owns the summary.parquet columns ([`STAT_NAMES`]) and the rule of which
 //! statistic may be taken of which metric ([`stat_rules`]). The integration tests recompute every statistic independently from
@@ -18,6 +18,10 @@
 //! - `settled_fraction` = runs whose error settled / `count`: a run that did not complete
 //!   counts as not settled. `settled_lo95`/`settled_hi95` are its Wilson 95% interval.
 //!   These three are null for metrics that are not settling times.
+//! - `clear_fraction` = runs with no violation (value 0) / `count`, for the violation
+//!   times `keep_out_time_s` and `corridor_violation_time_s`: a run that did not complete
+//!   counts as not clear. `clear_lo95`/`clear_hi95` are its Wilson 95% interval. Null for
+//!   every other metric.
 //! - The quantiles `p05..p99` and `max` are over all `count` rows, with a null (a run that
 //!   did not complete, or a settling time that never settled) taken as `+inf`: a `p95` is
 //!   finite only if at least 95% of the runs have a value, so no gate on it can pass by
@@ -29,12 +33,14 @@
 //!   default); `std` is the sample standard deviation (ddof = 1, two-pass), null below two
 //!   values; `mean` and `min` are null without values.
 
-use crate::sim::{METRIC_NAMES, N_METRICS, RunRecord, RunStatus, is_settle_metric};
+use crate::sim::{
+    Better, METRIC_NAMES, N_METRICS, RunRecord, RunStatus, better, is_settle_metric, is_violation_metric,
+};
 use polars::prelude::*;
 
 /// The statistics of summary.parquet, in column order after `controller` and `metric`:
 /// what a gate or an objective can name.
-pub const STAT_NAMES: [&str; 14] = [
+pub const STAT_NAMES: [&str; 17] = [
     "count",
     "ok_count",
     "settled_fraction",
@@ -49,6 +55,9 @@ pub const STAT_NAMES: [&str; 14] = [
     "p95",
     "p99",
     "max",
+    "clear_fraction",
+    "clear_lo95",
+    "clear_hi95",
 ];
 
 /// Statistics computed over the existing values only, which a failed run does not reach.
@@ -65,6 +74,8 @@ pub enum StatRule {
     SettledOfNonSettle,
     /// `mean`, `std` or `min` of a settling time
     ExistingValuesOfSettle,
+    /// `clear_*` of a metric that is not a violation time
+    ClearOfNonViolation,
 }
 
 impl StatRule {
@@ -80,6 +91,9 @@ impl StatRule {
             Self::UnknownStatistic => format!("must be one of {}", STAT_NAMES.join(", ")),
             Self::SettledOfNonSettle => {
                 "settled_fraction, settled_lo95 and settled_hi95 apply only to *_settle_s metrics".into()
+            }
+            Self::ClearOfNonViolation => {
+                "clear_fraction, clear_lo95 and clear_hi95 apply only to keep_out_time_s and corridor_violation_time_s".into()
             }
             Self::ExistingValuesOfSettle => "mean, std and min of a settling time ignore the runs that never settled; gate a quantile (p50, p95, ...) or max, which count them as +inf, or settled_fraction".into(),
         }
@@ -99,6 +113,8 @@ pub fn stat_rules(metric: &str, stat: &str) -> Vec<StatRule> {
         out.push(StatRule::UnknownStatistic);
     } else if known_metric && stat.starts_with("settled_") && !is_settle_metric(metric) {
         out.push(StatRule::SettledOfNonSettle);
+    } else if known_metric && stat.starts_with("clear_") && !is_violation_metric(metric) {
+        out.push(StatRule::ClearOfNonViolation);
     } else if known_metric && OVER_EXISTING_VALUES.contains(&stat) && is_settle_metric(metric) {
         out.push(StatRule::ExistingValuesOfSettle);
     }
@@ -154,6 +170,8 @@ pub fn statistics<E: From<PolarsError>>(controllers: &[&str], scan: &mut Scan<E>
         let n_columns = (nc + usize::from(pair.is_some())) * N_METRICS;
         let mut acc = vec![Accumulator::default(); n_columns];
         let mut ok_count = vec![0u64; nc];
+        // per (controller, metric): the runs whose value is exactly 0 (`clear_fraction`)
+        let mut zero_count = vec![0u64; nc * N_METRICS];
         let mut pairs = vec![PairCounts::default(); N_METRICS];
         // For each column and run: the value its quantiles see and the value its moments
         // see (`None`: the run does not enter that column).
@@ -182,6 +200,9 @@ pub fn statistics<E: From<PolarsError>>(controllers: &[&str], scan: &mut Scan<E>
             fill(s, &mut sel, &mut mom);
             for (c, side) in s.iter().enumerate() {
                 ok_count[c] += u64::from(side.ok);
+                for (z, v) in zero_count[c * N_METRICS..(c + 1) * N_METRICS].iter_mut().zip(&side.values) {
+                    *z += u64::from(*v == Some(0.0));
+                }
             }
             for ((a, x), y) in acc.iter_mut().zip(&sel).zip(&mom) {
                 a.first(*x, *y);
@@ -223,13 +244,19 @@ pub fn statistics<E: From<PolarsError>>(controllers: &[&str], scan: &mut Scan<E>
             Column::new("count".into(), acc[..rows].iter().map(|a| a.n_sel).collect::<Vec<u64>>()),
             Column::new("ok_count".into(), (0..rows).map(|k| ok_count[k / N_METRICS]).collect::<Vec<u64>>()),
         ];
-        let settle: Vec<bool> = (0..rows).map(|k| is_settle_metric(&METRIC_NAMES[k % N_METRICS])).collect();
-        let wilson: Vec<Option<(f64, f64, f64)>> =
-            acc[..rows].iter().zip(&settle).map(|(a, s)| s.then(|| wilson(a.n_mom as f64, a.n_sel as f64))).collect();
-        for (name, k) in [("settled_fraction", 0), ("settled_lo95", 1), ("settled_hi95", 2)] {
-            let v: Vec<Option<f64>> = wilson.iter().map(|w| w.map(|w| [w.0, w.1, w.2][k])).collect();
-            cols.push(Column::new(name.into(), v));
-        }
+        // `<prefix>_fraction`, `_lo95`, `_hi95`: the Wilson interval of `hits(k)` runs of
+        // row k's count, on the rows of the metrics `applies` to (null elsewhere)
+        let fraction =
+            |cols: &mut Vec<Column>, prefix: &str, applies: fn(&str) -> bool, hits: &dyn Fn(usize) -> u64| {
+                let w: Vec<Option<(f64, f64, f64)>> = (0..rows)
+                    .map(|k| applies(&METRIC_NAMES[k % N_METRICS]).then(|| wilson(hits(k) as f64, acc[k].n_sel as f64)))
+                    .collect();
+                for (suffix, i) in [("fraction", 0), ("lo95", 1), ("hi95", 2)] {
+                    let v: Vec<Option<f64>> = w.iter().map(|w| w.map(|w| [w.0, w.1, w.2][i])).collect();
+                    cols.push(Column::new(format!("{prefix}_{suffix}").into(), v));
+                }
+            };
+        fraction(&mut cols, "settled", is_settle_metric, &|k| acc[k].n_mom);
         let f = |g: &dyn Fn(&Accumulator) -> Option<f64>| -> Vec<Option<f64>> { acc[..rows].iter().map(g).collect() };
         cols.push(Column::new("mean".into(), f(&|a| a.mean())));
         cols.push(Column::new("std".into(), f(&|a| a.std())));
@@ -238,6 +265,7 @@ pub fn statistics<E: From<PolarsError>>(controllers: &[&str], scan: &mut Scan<E>
             cols.push(Column::new((*name).into(), f(&|a| a.quantile(k))));
         }
         cols.push(Column::new("max".into(), f(&|a| (a.n_sel > 0).then_some(a.max))));
+        fraction(&mut cols, "clear", is_violation_metric, &|k| zero_count[k]);
         debug_assert!(cols.iter().skip(2).map(|c| c.name().as_str()).eq(STAT_NAMES));
         let summary = DataFrame::new(rows, cols)?;
 
@@ -259,7 +287,11 @@ pub fn statistics<E: From<PolarsError>>(controllers: &[&str], scan: &mut Scan<E>
                         "aft_better_fraction".into(),
                         pairs
                             .iter()
-                            .map(|p| (p.compared > 0).then(|| p.aft_better as f64 / p.compared as f64))
+                            .zip(METRIC_NAMES.iter())
+                            .map(|(p, m)| {
+                                (p.compared > 0 && better(m) != Better::Neither)
+                                    .then(|| p.aft_better as f64 / p.compared as f64)
+                            })
                             .collect::<Vec<_>>(),
                     ),
                 ];
@@ -280,7 +312,8 @@ pub struct Statistics {
     /// random numbers); `None` unless both controllers flew. `n_pairs` counts runs where
     /// both completed (and, for a settling time, both settled); `diff_mean`, `diff_p50`,
     /// `diff_p95` are over those. `aft_better_fraction` is the fraction of runs where both
-    /// completed (`n_compared`) in which the AFT value is lower, a never-settled error
+    /// completed (`n_compared`) in which the AFT value is better (lower; higher for
+    /// `min_separation_m`; null for `min_separation_t_s`, a time of an event), a never-settled error
     /// counting as `+inf` (so a tie of two unsettled runs is not a win). Runs where only
     /// one controller failed to complete are not compared; they are counted in
     /// `n_aft_only_failed` and `n_pd_only_failed`.
@@ -487,7 +520,13 @@ impl PairCounts {
             (true, true) => {
                 self.compared += 1;
                 let inf = |v: Option<f64>| v.unwrap_or(f64::INFINITY);
-                self.aft_better += u64::from(inf(aft.values[m]) < inf(pd.values[m]));
+                let (a, p) = (inf(aft.values[m]), inf(pd.values[m]));
+                let aft_better = match better(&METRIC_NAMES[m]) {
+                    Better::Lower => a < p,
+                    Better::Higher => a > p,
+                    Better::Neither => false,
+                };
+                self.aft_better += u64::from(aft_better);
             }
             (false, true) => self.aft_only_failed += 1,
             (true, false) => self.pd_only_failed += 1,

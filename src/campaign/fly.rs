@@ -13,15 +13,15 @@ use crate::sim::{RunRecord, RunStatus, Trace, fly, fly_lanes, fly_observed};
 pub struct RunRow {
     pub record: RunRecord,
     pub params: Option<[f64; N_PARAMS]>,
-    /// the hardware sections' applied values (`HardwareSpec::values`); empty without
-    /// them or when the scenario could not be drawn
-    pub hardware: Vec<f64>,
+    /// the optional sections' applied values (`ScenarioSpec::section_values`); empty
+    /// without them or when the scenario could not be drawn
+    pub sections: Vec<f64>,
 }
 
 impl RunRow {
     /// The row of a flown run of `campaign` on `scenario`.
     pub fn flown(campaign: &Campaign, record: RunRecord, scenario: &Scenario) -> Self {
-        Self { record, params: Some(scenario.params()), hardware: campaign.spec.hardware.values(&scenario.hardware) }
+        Self { record, params: Some(scenario.params()), sections: campaign.spec.section_values(scenario) }
     }
 }
 
@@ -166,7 +166,7 @@ pub fn sample_failed(run: u64, spec: &ControllerSpec, e: &SampleError) -> RunRow
             metrics: None,
         },
         params: None,
-        hardware: Vec::new(),
+        sections: Vec::new(),
     }
 }
 

@@ -11,6 +11,7 @@
 
 mod hardware;
 pub mod raw;
+mod safety;
 pub mod tune;
 
 use crate::campaign::Campaign;
@@ -618,8 +619,10 @@ fn validate(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
         v_e_m_s: c.positive("bands.v_e_m_s", b.v_e_m_s),
     };
     let hardware = c.hardware(raw.flight_software.as_ref(), raw.actuators.as_ref(), raw.navigation.as_ref(), step);
+    let safety = raw.safety.as_ref().map(|s| c.safety(s));
     if let Some(name) = &raw.success_parameter {
-        let known = crate::scenario::PARAM_NAMES.iter().chain(&hardware.param_names()).any(|p| p == name)
+        let sections = crate::scenario::section_param_names(&hardware, safety.is_some());
+        let known = crate::scenario::PARAM_NAMES.iter().chain(&sections).any(|p| p == name)
             || crate::sensitivity::DERIVED.iter().any(|(d, _)| d == name);
         if !known {
             c.fail(
@@ -639,7 +642,16 @@ fn validate(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
                 description: raw.description.clone(),
                 runs: raw.runs,
                 seed: raw.seed,
-                spec: ScenarioSpec { chaser, target, docking_offset_m, disturbance_model, force, torque, hardware },
+                spec: ScenarioSpec {
+                    chaser,
+                    target,
+                    docking_offset_m,
+                    disturbance_model,
+                    force,
+                    torque,
+                    hardware,
+                    safety,
+                },
                 controllers,
                 sim: SimOptions { horizon_s: horizon, step_s: step, final_window_s: window, bands, divergence },
                 trace_step_s: trace_step,

@@ -49,6 +49,10 @@ pub struct RawCampaign {
     /// navigation noise and biases on what the chaser measures (needs flight_software)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub navigation: Option<RawNavigation>,
+    /// the keep-out sphere and approach corridor every run is scored against (without it:
+    /// a radius of 0.9 |p_t| and a half-angle of 10 degrees)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub safety: Option<RawSafety>,
     /// the parameter of fig_success_vs_parameter: a `p_*` column of runs.parquet or a
     /// derived parameter (target_rate_norm_rad_s, chaser_rate_norm_rad_s, separation0_m,
     /// attitude_offset0_deg); default: the one with the strongest rank correlation
@@ -843,4 +847,20 @@ impl RawNavigation {
 
 fn zero_vec3() -> RawVec3 {
     RawVec3::Elements([zero(), zero(), zero()])
+}
+
+/// The keep-out sphere about the target's mass centre and the approach corridor, the cone
+/// about the docking axis (the direction of `p_t`, target frame) inside which alone the
+/// sphere may be entered. Each key may be dispersed; a key left out takes its default.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawSafety {
+    /// [m] keep-out radius, > 0 in every draw; default 0.9 |p_t| of the run, just inside
+    /// the docking point
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub keep_out_radius_m: Option<RawScalar>,
+    /// [deg] corridor half-angle about the docking axis, in (0, 90] in every draw;
+    /// default 10
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corridor_half_angle_deg: Option<RawScalar>,
 }

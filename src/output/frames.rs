@@ -6,12 +6,12 @@ use crate::scenario::PARAM_NAMES;
 use crate::sim::{METRIC_NAMES, N_METRICS, RunStatus, SATURATION_NAMES, TraceRow};
 
 /// The columns of runs.parquet that depend on the campaign: the saturated fractions
-/// (with `actuators:`) and the `p_*` columns of the hardware sections. Empty for the
-/// paper's ideal loop, whose runs.parquet is then exactly the earlier releases'.
+/// (with `actuators:`) and the `p_*` columns of the optional sections. Empty for a
+/// campaign without them.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RunsLayout {
-    /// the `p_*` columns of `flight_software:`, `actuators:` and `navigation:`
-    pub hardware_params: Vec<String>,
+    /// the `p_*` columns of `flight_software:`, `actuators:`, `navigation:` and `safety:`
+    pub section_params: Vec<String>,
     /// the [`SATURATION_NAMES`] columns
     pub saturation: bool,
 }
@@ -19,17 +19,17 @@ pub struct RunsLayout {
 impl RunsLayout {
     /// The layout of `campaign`'s runs.parquet.
     pub fn of(campaign: &Campaign) -> Self {
-        let hw = &campaign.spec.hardware;
-        Self { hardware_params: hw.param_names(), saturation: hw.actuators.is_some() }
+        let spec = &campaign.spec;
+        Self { section_params: spec.section_param_names(), saturation: spec.hardware.actuators.is_some() }
     }
 }
 use polars::prelude::*;
 
 /// The runs.parquet columns, one row per record, in the given order: `run`, `controller`,
 /// `status`, `diverged_at_s` [s], `message`, the metrics of [`METRIC_NAMES`], then the
-/// applied scenario values of [`PARAM_NAMES`] (`p_*`); with hardware sections, the
-/// saturated fractions after the metrics and the hardware's `p_*` columns at the end
-/// ([`RunsLayout`]).
+/// applied scenario values of [`PARAM_NAMES`] (`p_*`); with `actuators:`, the
+/// saturated fractions after the metrics, and the optional sections' `p_*` columns at the
+/// end ([`RunsLayout`]).
 pub fn runs_frame(rows: &[RunRow], layout: &RunsLayout) -> PolarsResult<DataFrame> {
     let mut cols: Vec<Column> = vec![
         Column::new("run".into(), rows.iter().map(|r| r.record.run).collect::<Vec<u64>>()),
@@ -63,8 +63,8 @@ pub fn runs_frame(rows: &[RunRow], layout: &RunsLayout) -> PolarsResult<DataFram
         let v: Vec<Option<f64>> = rows.iter().map(|r| r.params.map(|p| p[k])).collect();
         cols.push(Column::new(name.as_str().into(), v));
     }
-    for (k, name) in layout.hardware_params.iter().enumerate() {
-        let v: Vec<Option<f64>> = rows.iter().map(|r| r.hardware.get(k).copied()).collect();
+    for (k, name) in layout.section_params.iter().enumerate() {
+        let v: Vec<Option<f64>> = rows.iter().map(|r| r.sections.get(k).copied()).collect();
         cols.push(Column::new(name.as_str().into(), v));
     }
     DataFrame::new(rows.len(), cols)
@@ -86,7 +86,8 @@ pub const ESTIMATE_NAMES: [&str; N_ESTIMATES] = [
 ];
 
 /// trace.parquet: `t_s`, `controller`, the 12 error components, `f_1..3` [N] and
-/// `tau_1..3` [N m] (chaser frame), `chi` and the AFT estimates (null for PD-H-infinity).
+/// `tau_1..3` [N m] (chaser frame), the approach geometry (`separation_m`, `off_axis_deg`,
+/// `closing_speed_m_s`, `relative_speed_m_s`), `chi` and the AFT estimates (null for PD-H-infinity).
 pub fn trace_frame(rows: &[TraceRow]) -> PolarsResult<DataFrame> {
     let mut cols = vec![
         Column::new("t_s".into(), rows.iter().map(|r| r.t_s).collect::<Vec<_>>()),
@@ -108,6 +109,16 @@ pub fn trace_frame(rows: &[TraceRow]) -> PolarsResult<DataFrame> {
                 rows.iter().map(|r| get(r)[k]).collect::<Vec<_>>(),
             ));
         }
+    }
+    type Scalar = (&'static str, fn(&TraceRow) -> f64);
+    let geometry: [Scalar; 4] = [
+        ("separation_m", |r| r.geometry.separation_m),
+        ("off_axis_deg", |r| r.geometry.off_axis_deg),
+        ("closing_speed_m_s", |r| r.geometry.closing_speed_m_s),
+        ("relative_speed_m_s", |r| r.geometry.relative_speed_m_s),
+    ];
+    for (name, get) in geometry {
+        cols.push(Column::new(name.into(), rows.iter().map(get).collect::<Vec<_>>()));
     }
     cols.push(Column::new("chi".into(), rows.iter().map(|r| r.chi).collect::<Vec<_>>()));
     if rows.first().is_some_and(|r| r.hardware.is_some()) {

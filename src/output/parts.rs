@@ -553,7 +553,7 @@ mod tests {
                     RunStatus::Ok
                 };
                 let params = (run % 5 != 0).then(|| std::array::from_fn(|k| run as f64 + k as f64 * 1e-3));
-                RunRow { record: RunRecord { run, controller, status, metrics: None }, params, hardware: Vec::new() }
+                RunRow { record: RunRecord { run, controller, status, metrics: None }, params, sections: Vec::new() }
             })
         })
         .collect()

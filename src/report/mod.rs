@@ -9,7 +9,8 @@ use crate::campaign::{Campaign, RunOutcome};
 use crate::control::ControllerKind;
 use crate::dynamics::DisturbanceModel;
 use crate::gates::Verdict;
-use crate::metrics::ErrorObserver;
+use crate::metrics::{ErrorObserver, SafetySummary};
+use crate::safety::Safety;
 use crate::scenario::Scenario;
 use crate::sim::{ERROR_NAMES, ERROR_UNITS, RunRecord, RunStatus, TraceRow};
 use crate::tune::{Candidate, Entry, TuneOutcome, TuneSpec};
@@ -131,6 +132,7 @@ pub fn sim_table(campaign: &Campaign, scenario: &Scenario, records: &[RunRecord]
                     sci(e.torque_peak_nm),
                     sci(e.delta_v_m_s)
                 );
+                out += &approach_line(r.controller.label(), &m.safety, &scenario.safety);
             }
             (RunStatus::Ok, None) => {}
         }
@@ -232,9 +234,39 @@ pub fn run_table(campaign: &Campaign, summary: &crate::summary::SummaryTable) ->
             g("torque_peak_nm", "p95"),
             g("delta_v_m_s", "p50"),
         );
+        let pct = |m: &str| -> String {
+            let f = |s: &str| summary.get(c, m, s).map_or(f64::NAN, |v| 100.0 * v);
+            format!("{:.1}% [{:.1}, {:.1}]", f("clear_fraction"), f("clear_lo95"), f("clear_hi95"))
+        };
+        let metres = |s: &str| summary.get(c, "min_separation_m", s).map_or("-".into(), |v| format!("{v:.3}"));
+        out += &format!(
+            "\n{} approach: never inside the keep-out sphere in {} of runs, never outside the corridor there in {}; closest approach p05 {} m, p50 {} m",
+            spec.kind().label(),
+            pct("keep_out_time_s"),
+            pct("corridor_violation_time_s"),
+            metres("p05"),
+            metres("p50"),
+        );
     }
     out += "\n";
     out
+}
+
+/// The safety of one flown run, as `sim` prints it.
+fn approach_line(label: &str, s: &SafetySummary, limits: &Safety) -> String {
+    let inside = if s.keep_out_time_s == 0.0 {
+        format!("never inside the keep-out sphere (R {:.3} m)", limits.keep_out_radius_m)
+    } else {
+        format!(
+            "inside the keep-out sphere (R {:.3} m) for {:.3} s, {:.3} s of it outside the {} deg corridor, closing at up to {:.3} m/s",
+            limits.keep_out_radius_m,
+            s.keep_out_time_s,
+            s.corridor_violation_time_s,
+            limits.corridor_half_angle_deg,
+            s.max_closing_speed_m_s
+        )
+    };
+    format!("{label} approach: closest {:.3} m at {:.2} s; {inside}\n", s.min_separation_m, s.min_separation_t_s)
 }
 
 /// Everything `prox-mc run` prints: header, summary table, gates, where the files are.

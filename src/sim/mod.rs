@@ -8,7 +8,8 @@ use crate::dynamics::{BodyState, RelativeErrors, relative_errors};
 use crate::hardware::Hardware;
 use crate::integrate::{Ode, OdeState, rk4_step};
 use crate::lanes::{MAX_LANES, Real, WideF64x4, all_lanes, gather};
-use crate::metrics::{EffortSummary, ErrorObserver, ErrorSummary};
+use crate::metrics::{EffortSummary, ErrorObserver, ErrorSummary, SafetyObserver, SafetySummary};
+use crate::safety::Safety;
 use crate::scenario::{Scenario, SimOptions};
 use nalgebra::{Matrix3, Quaternion, Vector3};
 use simba::simd::SimdValue;
@@ -62,11 +63,16 @@ impl RunStatus {
 }
 
 /// Number of scored metrics of a run.
-pub const N_METRICS: usize = 4 * 3 + 5;
+pub const N_METRICS: usize = 4 * 3 + 5 + SAFETY_NAMES.len();
+
+/// The safety metrics ([`SafetySummary`]), the last columns of [`METRIC_NAMES`].
+pub const SAFETY_NAMES: [&str; 5] =
+    ["min_separation_m", "min_separation_t_s", "keep_out_time_s", "corridor_violation_time_s", "max_closing_speed_m_s"];
 
 /// The metric columns of runs.parquet, in the order of [`RunMetrics::values`]: for each
 /// error `<e>_settle_s` [s] (null when the error never settles), `<e>_steady_peak` and
-/// `<e>_steady_rms` (in the error's unit), then the effort metrics.
+/// `<e>_steady_rms` (in the error's unit), then the effort metrics, then the safety
+/// metrics ([`SAFETY_NAMES`]).
 pub static METRIC_NAMES: std::sync::LazyLock<[String; N_METRICS]> = std::sync::LazyLock::new(|| {
     let mut names: Vec<String> = ERROR_NAMES
         .iter()
@@ -75,12 +81,38 @@ pub static METRIC_NAMES: std::sync::LazyLock<[String; N_METRICS]> = std::sync::L
     names.extend(
         ["force_impulse_ns", "torque_impulse_nms", "force_peak_n", "torque_peak_nm", "delta_v_m_s"].map(String::from),
     );
+    names.extend(SAFETY_NAMES.map(String::from));
     names.try_into().expect("N_METRICS matches the names")
 });
 
 /// Whether a metric is a settling time, null when the error never settles.
 pub fn is_settle_metric(name: &str) -> bool {
     name.ends_with("_settle_s")
+}
+
+/// Whether a metric is a time spent in violation, 0 in a run that never violated
+/// (`keep_out_time_s`, `corridor_violation_time_s`).
+pub fn is_violation_metric(name: &str) -> bool {
+    matches!(name, "keep_out_time_s" | "corridor_violation_time_s")
+}
+
+/// Which way a metric is better.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Better {
+    Lower,
+    Higher,
+    /// neither: a time of an event (`min_separation_t_s`)
+    Neither,
+}
+
+/// Which way metric `name` is better: lower for every error, effort and violation
+/// metric, higher for `min_separation_m`.
+pub fn better(name: &str) -> Better {
+    match name {
+        "min_separation_m" => Better::Higher,
+        "min_separation_t_s" => Better::Neither,
+        _ => Better::Lower,
+    }
 }
 
 impl RunMetrics {
@@ -97,6 +129,17 @@ impl RunMetrics {
         for (k, v) in effort.into_iter().enumerate() {
             out[12 + k] = Some(v);
         }
+        let s = &self.safety;
+        let safety = [
+            s.min_separation_m,
+            s.min_separation_t_s,
+            s.keep_out_time_s,
+            s.corridor_violation_time_s,
+            s.max_closing_speed_m_s,
+        ];
+        for (k, v) in safety.into_iter().enumerate() {
+            out[17 + k] = Some(v);
+        }
         out
     }
 }
@@ -108,6 +151,8 @@ pub struct RunMetrics {
     pub errors: [ErrorSummary; 4],
     /// of the applied force and torque
     pub effort: EffortSummary,
+    /// closest approach, keep-out sphere and corridor, from the truth states
+    pub safety: SafetySummary,
     /// with `actuators:`, `[force, torque]` saturated fractions: the fraction of control
     /// periods in which any axis (or the norm) was at its limit ([`SATURATION_NAMES`])
     pub saturation: Option<[f64; 2]>,
@@ -195,6 +240,10 @@ struct LoopParams<T> {
     target: BodyParams<T>,
     /// [m] docking offset `p_t`, target frame
     p_t_t: Vector3<T>,
+    /// the docking axis `p_t / |p_t|`, target frame (zero where `p_t` is)
+    axis_t: Vector3<T>,
+    /// the keep-out sphere and corridor of each lane
+    safety: [Safety; MAX_LANES],
     /// bit `i`: lane `i` has the state-dependent disturbance of Case 1
     state_dependent: u32,
     /// the disturbance harmonics, force [N] and torque [N m]
@@ -270,6 +319,12 @@ impl<C: Controller<T>, T: Real> ClosedLoop<C, T> {
             chaser: BodyParams::gather(|i| lanes[i].chaser),
             target: BodyParams::gather(|i| lanes[i].target),
             p_t_t: gather(|i| lanes[i].docking_offset_t_m),
+            axis_t: gather(|i| {
+                let p = lanes[i].docking_offset_t_m;
+                let n = p.norm();
+                if n > 0.0 { p / n } else { Vector3::zeros() }
+            }),
+            safety: lanes.map(|s| s.safety),
             state_dependent,
             force: HarmonicLanes::gather(|i| lanes[i].disturbance.force),
             torque: HarmonicLanes::gather(|i| lanes[i].disturbance.torque),
@@ -377,12 +432,57 @@ fn truth_derivative<A: OdeState, T: Real>(
     (dx, LoopAux { errors, wrench, f_norm_n: f_norm, tau_norm_nm: tau_norm })
 }
 
+/// The approach geometry at a sample, from the truth states (README, "Safety of the
+/// approach").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Geometry {
+    /// [m] `|d|`, the chaser's mass centre from the target's
+    pub separation_m: f64,
+    /// [deg] the angle between `d` and the docking axis (90 where `p_t = 0`)
+    pub off_axis_deg: f64,
+    /// [m/s] `-d . d_dot / |d|`, positive while closing
+    pub closing_speed_m_s: f64,
+    /// [m/s] `|d_dot|`, the speed relative to the target's mass centre
+    pub relative_speed_m_s: f64,
+}
+
+impl Geometry {
+    /// Of separation `d` [m], its rate `d_dot` [m/s] and the unit docking axis, in one frame.
+    pub fn of(d: &Vector3<f64>, d_dot: &Vector3<f64>, axis: &Vector3<f64>) -> Self {
+        let separation_m = d.norm();
+        let (cos, closing) =
+            if separation_m > 0.0 { (d.dot(axis) / separation_m, -d.dot(d_dot) / separation_m) } else { (1.0, 0.0) };
+        Self {
+            separation_m,
+            off_axis_deg: cos.clamp(-1.0, 1.0).acos().to_degrees(),
+            closing_speed_m_s: closing,
+            relative_speed_m_s: d_dot.norm(),
+        }
+    }
+}
+
+/// The separation of the chaser's mass centre from the target's and its inertial rate,
+/// chaser frame, on lanes: `d = r - N r_t`, `d_dot = v - N v_t` (both bodies' inertial
+/// position and velocity are written in their own frames, and `N` turns the target's
+/// frame into the chaser's, eq. 13), with the docking axis `N p_t / |p_t|`.
+#[inline]
+fn approach<T: Real>(
+    chaser: &BodyState<T>,
+    target: &BodyState<T>,
+    n: &Matrix3<T>,
+    axis_t: &Vector3<T>,
+) -> [Vector3<T>; 3] {
+    [chaser.r_b - n * target.r_b, chaser.v_b - n * target.v_b, n * axis_t]
+}
+
 /// One sample handed to an observer, at an integration step.
 pub struct Sample<'a> {
     pub t_s: f64,
     pub step: usize,
     pub errors: &'a RelativeErrors,
     pub wrench: &'a Wrench,
+    /// the approach geometry
+    pub geometry: Geometry,
     /// `chi(t)` and the adaptive estimates, when the controller has them
     pub diagnostics: Option<(f64, [f64; N_ESTIMATES])>,
     /// with flight software: the controller's held command and the measurement it used
@@ -428,6 +528,8 @@ pub struct TraceRow {
     pub tau_b: [f64; 3],
     pub chi: Option<f64>,
     pub estimates: Option<[f64; N_ESTIMATES]>,
+    /// the approach geometry
+    pub geometry: Geometry,
     /// with flight software: the command and what the controller measured
     pub hardware: Option<TraceHardware>,
 }
@@ -473,6 +575,7 @@ impl Observer for Trace {
             tau_b: v(&s.wrench.tau_b),
             chi: s.diagnostics.map(|d| d.0),
             estimates: s.diagnostics.map(|d| d.1),
+            geometry: s.geometry,
             hardware: s.hardware.as_ref().map(|hw| TraceHardware {
                 f_cmd: v(&hw.command.f_b),
                 tau_cmd: v(&hw.command.tau_b),
@@ -592,6 +695,7 @@ type LaneResult = (RunStatus, Option<RunMetrics>);
 /// loops share it, so a metric means the same in both.
 struct Scorer {
     observers: [[ErrorObserver; 4]; MAX_LANES],
+    safety: [SafetyObserver; MAX_LANES],
     f_peak: [f64; MAX_LANES],
     tau_peak: [f64; MAX_LANES],
     diverged: [Option<RunStatus>; MAX_LANES],
@@ -603,8 +707,24 @@ struct Scorer {
     opts: SimOptions,
 }
 
+/// What the scorer sees of an integration step.
+struct Step<'a, T: Real> {
+    k: usize,
+    /// [s]
+    t: f64,
+    /// the lanes whose state and derivative are finite
+    finite: u32,
+    /// what the first RK4 stage saw
+    aux: &'a LoopAux<T>,
+    chaser: &'a BodyState<T>,
+    target: &'a BodyState<T>,
+    /// the docking axis, target frame
+    axis_t: &'a Vector3<T>,
+}
+
 impl Scorer {
-    fn new(opts: &SimOptions, lanes: usize) -> Self {
+    /// For `lanes` lanes, lane `i` scored against `safety[i]`.
+    fn new(opts: &SimOptions, lanes: usize, safety: &[Safety; MAX_LANES]) -> Self {
         let h = opts.step_s;
         let window_start = opts.horizon_s - opts.final_window_s - 1e-9 * h;
         let b = &opts.bands;
@@ -613,6 +733,7 @@ impl Scorer {
         let all = all_lanes(lanes);
         Self {
             observers: std::array::from_fn(|_| new_observers()),
+            safety: safety.map(|s| SafetyObserver::new(s.keep_out_radius_m, s.corridor_half_angle_deg)),
             f_peak: [0.0; MAX_LANES],
             tau_peak: [0.0; MAX_LANES],
             diverged: Default::default(),
@@ -623,21 +744,21 @@ impl Scorer {
         }
     }
 
-    /// Score step `k` at `t` [s]: `finite` is the mask of lanes whose state and derivative
-    /// are finite, `aux` what the first RK4 stage saw. `trace(i, errors, wrench)` hands a
-    /// wanted sample of lane `i` to the observer.
+    /// Score a step. `trace(i, errors, wrench, geometry)` hands a wanted sample of lane
+    /// `i` to the observer.
     #[inline]
     fn step<T: Real, O: Observer>(
         &mut self,
-        k: usize,
-        t: f64,
-        finite: u32,
-        aux: &LoopAux<T>,
+        s: Step<'_, T>,
         obs: &mut O,
-        mut trace: impl FnMut(&mut O, usize, &RelativeErrors, &Wrench),
+        mut trace: impl FnMut(&mut O, usize, &RelativeErrors, &Wrench, Geometry),
     ) {
+        let Step { k, t, finite, aux, .. } = s;
         let e = &aux.errors;
         let norms = [e.r_e.norm(), e.v_e.norm(), e.w_e.norm()];
+        let [d, d_dot, axis] = approach(s.chaser, s.target, &e.n, s.axis_t);
+        // on all lanes at once: |d|, d . axis and d . d_dot
+        let (dist, along, rate) = (d.norm(), d.dot(&axis), d.dot(&d_dot));
         for i in 0..self.lanes {
             if self.flying >> i & 1 == 0 {
                 continue;
@@ -652,9 +773,12 @@ impl Scorer {
             }
             self.f_peak[i] = self.f_peak[i].max(aux.f_norm_n.lane(i));
             self.tau_peak[i] = self.tau_peak[i].max(aux.tau_norm_nm.lane(i));
+            let d_i = lane_vector(&d, i);
+            self.safety[i].sample_parts(t, &d_i, dist.lane(i), along.lane(i), rate.lane(i));
             if obs.wants(k) {
                 let wrench = Wrench { f_b: lane_vector(&aux.wrench.f_b, i), tau_b: lane_vector(&aux.wrench.tau_b, i) };
-                trace(obs, i, &lane_errors(e, i), &wrench);
+                let geometry = Geometry::of(&d_i, &lane_vector(&d_dot, i), &lane_vector(&axis, i));
+                trace(obs, i, &lane_errors(e, i), &wrench, geometry);
             }
         }
     }
@@ -679,6 +803,7 @@ impl Scorer {
                         torque_peak_nm: self.tau_peak[i],
                         delta_v_m_s: effort.z.lane(i),
                     },
+                    safety: self.safety[i].finish(),
                     saturation: saturation(i),
                 };
                 (RunStatus::Ok, Some(metrics))
@@ -709,7 +834,7 @@ fn integrate_loop<C: Controller<T>, T: Real, O: Observer>(
 ) -> [LaneResult; MAX_LANES] {
     let h = opts.step_s;
     let n = opts.steps();
-    let mut scorer = Scorer::new(opts, <T as SimdValue>::LANES);
+    let mut scorer = Scorer::new(opts, <T as SimdValue>::LANES, &sys.params.safety);
     let x0 = sys.initial_state();
     let hold = hold_state(&x0, sys.controller.initial());
     let mut x = x0;
@@ -717,9 +842,10 @@ fn integrate_loop<C: Controller<T>, T: Real, O: Observer>(
         let t = k as f64 * h;
         let (k1, aux) = sys.deriv(t, &x);
         let finite = x.finite_lanes() & k1.finite_lanes();
-        scorer.step(k, t, finite, &aux, obs, |obs, i, errors, wrench| {
+        let step = Step { k, t, finite, aux: &aux, chaser: &x.chaser, target: &x.target, axis_t: &sys.params.axis_t };
+        scorer.step(step, obs, |obs, i, errors, wrench, geometry| {
             let diagnostics = sys.controller.diagnostics(t, &x.adaptive, i);
-            obs.sample(kind, &Sample { t_s: t, step: k, errors, wrench, diagnostics, hardware: None });
+            obs.sample(kind, &Sample { t_s: t, step: k, errors, wrench, geometry, diagnostics, hardware: None });
         });
         if scorer.flying == 0 || k == n {
             break;

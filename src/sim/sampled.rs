@@ -371,7 +371,7 @@ pub(super) fn integrate_sampled<C: Controller<T>, T: Real, O: Observer>(
             gather(|i| hardware[i].actuators.map_or(Vector3::repeat(f64::INFINITY), |a| a.torque_limit_nm)),
         ],
     };
-    let mut scorer = Scorer::new(opts, lanes);
+    let mut scorer = Scorer::new(opts, lanes, &sys.params.safety);
     let p = &sys.params;
     let x0: PlantState<T> =
         LoopState { chaser: p.chaser0, target: p.target0, adaptive: SVector::zeros(), effort: Vector3::zeros() };
@@ -390,12 +390,13 @@ pub(super) fn integrate_sampled<C: Controller<T>, T: Real, O: Observer>(
         }
         let (k1, aux) = plant.deriv(t, &x);
         let finite = x.finite_lanes() & k1.finite_lanes();
-        scorer.step(k, t, finite, &aux, obs, |obs, i, errors, wrench| {
+        let step = Step { k, t, finite, aux: &aux, chaser: &x.chaser, target: &x.target, axis_t: &p.axis_t };
+        scorer.step(step, obs, |obs, i, errors, wrench, geometry| {
             let command = Wrench { f_b: lane_vector(&fc.command.f_b, i), tau_b: lane_vector(&fc.command.tau_b, i) };
             let measured = fc.measured.as_ref().map(|m| lane_measurement(m, i));
             let hardware = Some(SampleHardware { command: &command, measured: measured.as_ref() });
             let diagnostics = fc.diagnostics(t, i);
-            obs.sample(kind, &Sample { t_s: t, step: k, errors, wrench, diagnostics, hardware });
+            obs.sample(kind, &Sample { t_s: t, step: k, errors, wrench, geometry, diagnostics, hardware });
         });
         if scorer.flying == 0 || k == n {
             break;

@@ -6,7 +6,7 @@ use super::common::*;
 use super::common::{mean, quantile, sorted};
 use polars::prelude::*;
 use prox_mc::scenario::PARAM_NAMES;
-use prox_mc::sim::{METRIC_NAMES, is_settle_metric};
+use prox_mc::sim::{METRIC_NAMES, is_settle_metric, is_violation_metric};
 use prox_mc::summary::STAT_NAMES;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -108,7 +108,7 @@ fn wilson(k: usize, n: usize) -> (f64, f64) {
 /// The statistics of one (controller, metric), in the order of [`STAT_NAMES`], from the
 /// metric's values and the statuses of that controller's rows, by the rules of the
 /// `summary` module doc.
-fn expected_stats(values: &[Option<f64>], status: &[&str], settle: bool) -> [Option<f64>; 14] {
+fn expected_stats(values: &[Option<f64>], status: &[&str], settle: bool, violation: bool) -> [Option<f64>; 17] {
     let count = values.len();
     let ok_count = status.iter().filter(|s| **s == "ok").count();
     let (over, quantiled, fraction): (Vec<f64>, Vec<f64>, Option<(usize, usize)>) = if settle {
@@ -140,6 +140,14 @@ fn expected_stats(values: &[Option<f64>], status: &[&str], settle: bool) -> [Opt
         }
         None => (None, None, None),
     };
+    // clear_*: the runs whose violation time is exactly 0, of every row
+    let (cf, clo, chi) = if violation {
+        let k = values.iter().filter(|v| **v == Some(0.0)).count();
+        let (lo, hi) = wilson(k, count);
+        (Some(k as f64 / count as f64), Some(lo), Some(hi))
+    } else {
+        (None, None, None)
+    };
     [
         Some(count as f64),
         Some(ok_count as f64),
@@ -155,6 +163,9 @@ fn expected_stats(values: &[Option<f64>], status: &[&str], settle: bool) -> [Opt
         quantile(&q, 0.95),
         quantile(&q, 0.99),
         q.last().copied(),
+        cf,
+        clo,
+        chi,
     ]
 }
 
@@ -172,7 +183,7 @@ fn assert_summary_matches(runs: &DataFrame, summary: &DataFrame, controllers: &[
         let all = f64s(runs, m);
         let values: Vec<Option<f64>> = mine.iter().map(|&i| all[i]).collect();
         let st: Vec<&str> = mine.iter().map(|&i| status[i].as_str()).collect();
-        let want = expected_stats(&values, &st, is_settle_metric(m));
+        let want = expected_stats(&values, &st, is_settle_metric(m), is_violation_metric(m));
         for (k, stat) in STAT_NAMES.iter().enumerate() {
             let got = stats[k][row];
             assert!(close(got, want[k]), "{c} {m} {stat}: summary.parquet has {got:?}, recomputed {:?}", want[k]);
@@ -209,7 +220,16 @@ fn assert_paired_matches(runs: &DataFrame, paired: &DataFrame) {
         let as_inf = |v: Option<f64>| {
             if settle { v.unwrap_or(f64::INFINITY) } else { v.expect("an ok run has every non-settling metric") }
         };
-        let wins = both_ok.iter().filter(|&&(a, b)| as_inf(values[a]) < as_inf(values[b])).count();
+        // better: lower, but a larger closest approach; the time of the closest approach
+        // is neither, and has no fraction
+        let wins = both_ok
+            .iter()
+            .filter(|&&(a, b)| match m.as_str() {
+                "min_separation_m" => as_inf(values[a]) > as_inf(values[b]),
+                _ => as_inf(values[a]) < as_inf(values[b]),
+            })
+            .count();
+        let ranked = m != "min_separation_t_s";
         let d = sorted(diffs.clone());
         let checks = [
             ("n_compared", n_compared[row], Some(both_ok.len() as f64)),
@@ -219,7 +239,11 @@ fn assert_paired_matches(runs: &DataFrame, paired: &DataFrame) {
             ("diff_mean", diff_mean[row], mean(&diffs)),
             ("diff_p50", diff_p50[row], quantile(&d, 0.5)),
             ("diff_p95", diff_p95[row], quantile(&d, 0.95)),
-            ("aft_better_fraction", better[row], (!both_ok.is_empty()).then(|| wins as f64 / both_ok.len() as f64)),
+            (
+                "aft_better_fraction",
+                better[row],
+                (!both_ok.is_empty() && ranked).then(|| wins as f64 / both_ok.len() as f64),
+            ),
         ];
         for (name, got, want) in checks {
             assert!(close(got, want), "{m} {name}: paired.parquet has {got:?}, recomputed {want:?}");

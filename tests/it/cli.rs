@@ -82,8 +82,8 @@ fn sim_writes_the_contract_columns_and_refuses_to_overwrite() {
         std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
     assert_eq!(
         leftovers.len(),
-        15,
-        "two parquet files, twelve figure files and report.html, no temporaries: {leftovers:?}"
+        17,
+        "two parquet files, fourteen figure files and report.html, no temporaries: {leftovers:?}"
     );
     assert!(leftovers.iter().all(|n| !n.starts_with('.')), "{leftovers:?}");
 }

@@ -194,9 +194,9 @@ fn hardware_lane_groups_equal_one_by_one_flights() {
         let group: Vec<_> = fly_group(c, 0..4);
         let alone: Vec<_> = (0..4).flat_map(|run| fly_run(c, run)).collect();
         assert_eq!(group, alone);
-        assert!(group.iter().all(|r| r.hardware.len() == c.spec.hardware.param_names().len()));
+        assert!(group.iter().all(|r| r.sections.len() == c.spec.hardware.param_names().len()));
     }
-    let rates: Vec<f64> = (0..8).map(|run| fly_run(&mixed, run)[0].hardware[0]).collect();
+    let rates: Vec<f64> = (0..8).map(|run| fly_run(&mixed, run)[0].sections[0]).collect();
     assert!(rates.contains(&10.0) && rates.contains(&20.0), "the choice draws both rates: {rates:?}");
 }
 

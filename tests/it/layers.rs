@@ -14,7 +14,7 @@ use std::path::Path;
 /// whose items are the command layer's re-exports) sits above all of them.
 const LAYERS: [(&str, &[&str]); 5] = [
     ("physics and control", &["lanes", "transcendental", "dynamics", "integrate", "control", "metrics"]),
-    ("flight", &["sampling", "hardware", "scenario", "sim"]),
+    ("flight", &["sampling", "hardware", "safety", "scenario", "sim"]),
     ("engine", &["summary", "gates", "sensitivity", "campaign", "tune"]),
     ("edges", &["config", "output", "plots", "report"]),
     ("commands", &["cmd"]),

@@ -11,4 +11,5 @@ mod integrity;
 mod lanes;
 mod layers;
 mod physics;
+mod safety;
 mod tune;
