@@ -38,7 +38,7 @@ pub struct ReplayOptions {
 }
 
 /// Validate, draw run `run`, fly it with `controller` (default: every listed controller)
-/// and write its runs.parquet and trace.parquet to `out` (default
+/// and write its runs.parquet, trace.parquet and `fig_separation` to `out` (default
 /// `results/<name>/replay-<run>/`). A run beyond the campaign's runs is refused: a
 /// campaign flown with `--runs N` is replayed with the same `--runs`.
 pub fn replay(file: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome, Error> {
@@ -83,6 +83,19 @@ pub fn replay(file: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome, Error>
     outputs.frame("runs.parquet", runs_frame(&rows, &RunsLayout::of(&campaign)))?;
     if !trace.rows.is_empty() {
         outputs.frame("trace.parquet", trace_frame(&trace.rows))?;
+        // the separation of the replayed run, with its safety verdicts (the scenario is
+        // drawn again from the same streams; a run whose draw failed flew nothing)
+        if let Ok(scenario) = campaign.spec.draw(campaign.seed, run) {
+            let records: Vec<_> = rows.iter().map(|r| r.record.clone()).collect();
+            let drawn = crate::plots::separation_figure(
+                outputs.dir(),
+                &trace.rows,
+                campaign.sim.horizon_s,
+                &scenario,
+                &records,
+            )?;
+            outputs.figures(&[drawn]);
+        }
     }
     let dir = outputs.finish()?;
     Ok(ReplayOutcome { campaign, run, rows, out_dir: dir.path().to_path_buf() })

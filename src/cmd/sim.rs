@@ -37,7 +37,7 @@ pub fn sim(file: &Path, out: Option<&Path>, force: bool, no_plots: bool) -> Resu
     } else {
         let b = &campaign.sim.bands;
         let bands = [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s];
-        crate::plots::sim_figures(outputs.dir(), &trace.rows, campaign.sim.horizon_s, bands, &scenario)?
+        crate::plots::sim_figures(outputs.dir(), &trace.rows, campaign.sim.horizon_s, bands, &scenario, &records)?
     };
     outputs.figures(&drawn);
     let table = crate::report::sim_table(&campaign, &scenario, &records, &trace.rows);

@@ -39,7 +39,7 @@ pub enum OutputError {
 }
 
 /// Every file name prox-mc writes into an output directory.
-pub const OUTPUT_FILES: [&str; 42] = [
+pub const OUTPUT_FILES: [&str; 46] = [
     "runs.parquet",
     "report.html",
     "sensitivity.parquet",
@@ -57,6 +57,10 @@ pub const OUTPUT_FILES: [&str; 42] = [
     "fig_sensitivity_top.svg",
     "fig_success_vs_parameter.png",
     "fig_success_vs_parameter.svg",
+    "fig_closest_approach.png",
+    "fig_closest_approach.svg",
+    "fig_separation.png",
+    "fig_separation.svg",
     "fig_tune_objective.png",
     "fig_tune_objective.svg",
     "fig_tune_pareto.png",

@@ -19,7 +19,7 @@ use plotters::prelude::*;
 pub const MAX_POINTS: usize = 5000;
 
 /// The figure stems of `prox-mc run` (each as .png and .svg).
-pub const CAMPAIGN_FIGURES: [&str; 7] = [
+pub const CAMPAIGN_FIGURES: [&str; 8] = [
     "fig_settle_ecdf",
     "fig_steady_peak",
     "fig_paired_settle",
@@ -27,6 +27,7 @@ pub const CAMPAIGN_FIGURES: [&str; 7] = [
     "fig_sensitivity",
     "fig_sensitivity_top",
     super::success::SUCCESS_FIGURE,
+    super::safety::CLOSEST_FIGURE,
 ];
 
 /// What the campaign figures are drawn from.
@@ -592,6 +593,7 @@ pub fn campaign_figures(dir: &OutputDir, f: &CampaignFigures) -> Result<Vec<Draw
     }
     let success = super::success::success_figure(dir, f.data, f.sensitivity, f.runs, f.success_parameter, f.bands)?;
     drawn.extend(success);
+    drawn.extend(super::safety::closest_figure(dir, f.data, f.runs)?);
     Ok(drawn)
 }
 

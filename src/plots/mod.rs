@@ -11,12 +11,14 @@
 
 mod campaign;
 mod draw;
+mod safety;
 mod sim;
 mod success;
 mod tune;
 
 pub use campaign::{CAMPAIGN_FIGURES, CampaignFigures, MAX_POINTS, campaign_figures};
 pub use draw::{AFT_COLOUR, Drawn, FIGURE_PX, PD_COLOUR, colour};
+pub use safety::{CLOSEST_FIGURE, SEPARATION_FIGURE, separation_figure};
 pub use sim::{SIM_FIGURES, sim_figures};
 pub use success::{
     Choice, MIN_SUCCESS_RUNS, SUCCESS_BINS, SUCCESS_FIGURE, SuccessBin, SuccessParameter, bin_count, success_bins,

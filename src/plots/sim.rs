@@ -6,7 +6,7 @@ use super::draw::{AFT_COLOUR, DrawResult, Drawn, Figure, Line, colour, line_pane
 use crate::control::ControllerKind;
 use crate::output::{OutputDir, OutputError};
 use crate::scenario::Scenario;
-use crate::sim::{ERROR_NAMES, TraceRow};
+use crate::sim::{ERROR_NAMES, RunRecord, TraceRow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -146,16 +146,19 @@ fn kinds(trace: &[TraceRow]) -> Vec<ControllerKind> {
 }
 
 /// The figure file names `sim_figures` writes (each as .png and .svg).
-pub const SIM_FIGURES: [&str; 6] = ["fig_q_e", "fig_w_e", "fig_r_e", "fig_v_e", "fig_effort", "fig_estimates"];
+pub const SIM_FIGURES: [&str; 7] =
+    ["fig_q_e", "fig_w_e", "fig_r_e", "fig_v_e", "fig_effort", "fig_estimates", super::safety::SEPARATION_FIGURE];
 
-/// Draw the sim figures from a trace into `dir`: for each error, for the effort and for
-/// the AFT estimates a PNG and an SVG (written atomically).
+/// Draw the sim figures from a trace into `dir`: for each error, for the effort, for
+/// the AFT estimates and for the separation (with `records`' safety verdicts) a PNG and
+/// an SVG (written atomically).
 pub fn sim_figures(
     dir: &OutputDir,
     trace: &[TraceRow],
     horizon_s: f64,
     bands: [f64; 4],
     scenario: &Scenario,
+    records: &[RunRecord],
 ) -> Result<Vec<Drawn>, OutputError> {
     let units = crate::sim::ERROR_UNITS;
     let mut drawn = Vec::new();
@@ -186,5 +189,6 @@ pub fn sim_figures(
                 .to_string();
         drawn.push(write_figure(dir, SIM_FIGURES[5], caption, &EstimatesFigure { trace, horizon_s, scenario })?);
     }
+    drawn.push(super::safety::separation_figure(dir, trace, horizon_s, scenario, records)?);
     Ok(drawn)
 }
