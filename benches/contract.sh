@@ -9,7 +9,9 @@
 #
 # Prints the wall time of each binary's flights and their ratio (the same work, one after
 # the other, on one machine), then one line per file (identical / DIFFERS), and exits 1 if
-# any differs. Takes about
+# any differs. With ADDED=1 (an issue that adds columns or rows), a Parquet file that is
+# not byte-identical is compared by benches/contract_columns.py instead: every old column
+# and row must hold the same values (needs pyarrow). Takes about
 # two minutes on two cores (the halving search dominates).
 set -euo pipefail
 old="$1"; new="$2"
@@ -33,6 +35,9 @@ for f in ci_smoke/{runs,summary,paired}.parquet robustness/{runs,summary,paired}
          paper_case1/{runs,trace}.parquet paper_case2/{runs,trace}.parquet; do
   if cmp -s "$work/old/$f" "$work/new/$f"; then
     echo "identical  $f"
+  elif [ "${ADDED:-0}" = 1 ] && [[ "$f" == *.parquet ]] \
+       && line=$(python3 benches/contract_columns.py "$work/old/$f" "$work/new/$f"); then
+    echo "old values $f: $line"
   else
     echo "DIFFERS    $f"; status=1
   fi

@@ -10,7 +10,7 @@
 # scenario) only its `run` is studied; the sim columns then print "-".
 # Prints, per step and for each of the two: the largest relative difference of any
 # per-run metric from the reference step's (settling times of runs that settle at both
-# steps, steady peaks and rms, effort), the fraction of (run, metric) values within 0.1%,
+# steps, steady peaks and rms, effort, the safety metrics), the fraction of (run, metric) values within 0.1%,
 # the runs whose settled / not-settled verdict differs, and the largest relative
 # difference of any summary.parquet statistic. Needs python3 with pyarrow.
 set -euo pipefail
@@ -40,7 +40,9 @@ work, campaign, steps = sys.argv[1], sys.argv[2], sys.argv[3:]
 ref = steps[0]
 def metrics(table):
     return [c for c in table.column_names if c.endswith(("_settle_s", "_steady_peak", "_steady_rms")) or c in
-            ("force_impulse_ns", "torque_impulse_nms", "force_peak_n", "torque_peak_nm", "delta_v_m_s")]
+            ("force_impulse_ns", "torque_impulse_nms", "force_peak_n", "torque_peak_nm", "delta_v_m_s",
+             "min_separation_m", "min_separation_t_s", "keep_out_time_s", "corridor_violation_time_s",
+             "max_closing_speed_m_s")]
 def compare(kind, ms):
     a = pq.read_table(f"{work}/{kind}-{ref}/runs.parquet").to_pylist()
     b = pq.read_table(f"{work}/{kind}-{ms}/runs.parquet").to_pylist()

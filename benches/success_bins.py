@@ -8,25 +8,15 @@ to hardware").
 EDGES are the bin edges of |w_t| [rad/s] (default 0.10 0.17 0.24 0.31 0.38 0.45). A run
 that did not complete counts as not settled. Needs pyarrow.
 """
-import math
 import sys
 
 import pyarrow.parquet as pq
+from bins import in_bin, tumble, wilson
 
 path = sys.argv[1]
 edges = [float(x) for x in sys.argv[2:]] or [0.10, 0.17, 0.24, 0.31, 0.38, 0.45]
 rows = pq.read_table(path).to_pylist()
 errors = ["q_e", "w_e", "r_e", "v_e"]
-z = 1.959963984540054
-
-
-def wilson(k, n):
-    if n == 0:
-        return math.nan, math.nan
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 controllers = []
@@ -42,10 +32,7 @@ for lo, hi in zip(edges, edges[1:]):
     for c in controllers:
         sel = []
         for r in rows:
-            if r["controller"] != c or r["p_target_rate_rad_s_1"] is None:
-                continue
-            w = math.sqrt(sum(r[f"p_target_rate_rad_s_{i}"] ** 2 for i in (1, 2, 3)))
-            if lo <= w < hi or (hi == edges[-1] and w == hi):
+            if r["controller"] == c and in_bin(tumble(r), lo, hi, edges[-1]):
                 sel.append(r)
         n_runs = len(sel)
         for e in errors:
