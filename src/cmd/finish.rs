@@ -109,7 +109,7 @@ pub fn finish_campaign(
         spool.write_part(&part, |c, status| counts[c].1.add_name(status))?;
     }
     let stats = spool.statistics(&names)?;
-    out.frame("summary.parquet", Ok(stats.summary.clone()))?;
+    out.frame("summary.parquet", crate::output::meta::with_units(stats.summary.clone()))?;
     if f.hive {
         out.dir().remove_stale_hive()?;
         for (k, part) in writer.part_paths().iter().enumerate() {
@@ -118,11 +118,17 @@ pub fn finish_campaign(
         out.written(HIVE_DIR);
     }
     if let Some(paired) = &stats.paired {
-        out.frame("paired.parquet", Ok(paired.clone()))?;
+        out.frame("paired.parquet", crate::output::meta::with_units(paired.clone()))?;
     }
     let verdicts = gates::evaluate(&campaign.thresholds, &stats.table);
     if !campaign.thresholds.is_empty() {
-        crate::output::gates::write(out.dir(), &campaign.name, &verdicts)?;
+        let info = crate::output::gates::SuiteInfo {
+            campaign: &campaign.name,
+            time_s: t0.elapsed().as_secs_f64(),
+            seed: campaign.seed,
+            runs: campaign.runs,
+        };
+        crate::output::gates::write(out.dir(), &info, &verdicts)?;
         crate::output::gates::GATE_FILES.iter().for_each(|n| out.written(*n));
     }
     f.stage("figures")?;

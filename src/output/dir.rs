@@ -294,13 +294,17 @@ impl OutputDir {
         })
     }
 
-    /// Write a freshly built DataFrame as zstd-compressed Parquet, atomically.
+    /// Write a freshly built DataFrame as zstd-compressed Parquet, atomically, with the
+    /// footer of `meta` (strings as `large_string`, units and descriptions).
     pub fn write_frame(&self, name: &str, df: PolarsResult<DataFrame>) -> Result<PathBuf, OutputError> {
         let path = self.path.join(name);
         let mut df = df.map_err(|source| OutputError::Parquet { path: path.clone(), source })?;
+        let footer =
+            polars::io::parquet::write::KeyValueMetadata::Static(vec![super::meta::arrow_schema_entry(df.schema())]);
         self.write_atomic(name, |file| {
             ParquetWriter::new(file)
                 .with_compression(ParquetCompression::Zstd(None))
+                .with_key_value_metadata(Some(footer))
                 .finish(&mut df)
                 .map(|_| ())
                 .map_err(|source| OutputError::Parquet { path: path.clone(), source })

@@ -8,6 +8,7 @@ mod dir;
 mod frames;
 pub mod gates;
 pub mod manifest;
+pub mod meta;
 mod parts;
 mod spool;
 pub mod tune;

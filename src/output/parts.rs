@@ -272,6 +272,7 @@ impl RunsWriter {
         let io = |source| OutputError::Io { path: path.clone(), source };
         let mut file = fs::File::create(&tmp).map_err(io)?;
         let metadata = KeyValueMetadata::Static(vec![
+            super::meta::arrow_schema_entry(&self.schema),
             KeyValue { key: KEY_HASH.into(), value: Some(self.identity.clone()) },
             KeyValue { key: KEY_RUNS.into(), value: Some(format!("{}..{}", runs.start, runs.end)) },
         ]);
@@ -337,8 +338,10 @@ impl RunsWriter {
         let file = fs::File::create(&self.tmp).map_err(io)?;
         let schema = &self.schema;
         let compression = ParquetCompression::Zstd(None);
+        let footer = KeyValueMetadata::Static(vec![super::meta::arrow_schema_entry(schema)]);
         let mut writer = ParquetWriter::new(file.try_clone().map_err(io)?)
             .with_compression(compression)
+            .with_key_value_metadata(Some(footer))
             .batched(schema)
             .map_err(parquet)?;
         let fields = writer.parquet_schema().fields().to_vec();
