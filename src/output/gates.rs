@@ -2,18 +2,15 @@
 
 use super::dir::{OutputDir, OutputError};
 use crate::gates::{Bound, Verdict, show};
-use quick_junit::{NonSuccessKind, Report, TestCase, TestCaseStatus, TestSuite};
 
 /// The files [`write`] writes.
 pub const GATE_FILES: [&str; 2] = ["thresholds.json", "junit.xml"];
 
-/// Write thresholds.json and junit.xml of campaign `campaign` into `dir`.
-pub fn write(dir: &OutputDir, campaign: &str, verdicts: &[Verdict]) -> Result<(), OutputError> {
+/// Write thresholds.json and junit.xml of the campaign `info` names into `dir`.
+pub fn write(dir: &OutputDir, info: &SuiteInfo<'_>, verdicts: &[Verdict]) -> Result<(), OutputError> {
     let json = serde_json::to_string_pretty(&to_json(verdicts)).expect("JSON values serialise");
     dir.write_text(GATE_FILES[0], &json)?;
-    let xml = junit(campaign, verdicts)
-        .map_err(|e| OutputError::Encode { path: dir.path().join(GATE_FILES[1]), message: e.to_string() })?;
-    dir.write_text(GATE_FILES[1], &xml)?;
+    dir.write_text(GATE_FILES[1], &junit(info, verdicts))?;
     Ok(())
 }
 
@@ -49,23 +46,77 @@ pub fn to_json(verdicts: &[Verdict]) -> serde_json::Value {
     serde_json::json!({ "passed": verdicts.iter().all(|v| v.passed), "gates": gates })
 }
 
-/// junit.xml: one test suite named after the campaign, one test case per gate.
-pub fn junit(campaign: &str, verdicts: &[Verdict]) -> Result<String, quick_junit::SerializeError> {
-    let mut suite = TestSuite::new(format!("prox-mc.{campaign}"));
-    for v in verdicts {
-        let status = if v.passed {
-            TestCaseStatus::success()
-        } else {
-            let mut s = TestCaseStatus::non_success(NonSuccessKind::Failure);
-            s.set_message(format!("{} is {}", v.threshold.label(), show(v)));
-            s.set_type("threshold");
-            s
-        };
-        let mut case = TestCase::new(v.threshold.label(), status);
-        case.set_classname(format!("{campaign}.{}", v.threshold.controller.name()));
-        suite.add_test_case(case);
+/// What junit.xml says of the campaign besides its gates.
+#[derive(Debug, Clone, Copy)]
+pub struct SuiteInfo<'a> {
+    pub campaign: &'a str,
+    /// [s] wall time from the command's start to the gates' verdicts
+    pub time_s: f64,
+    pub seed: u64,
+    pub runs: u64,
+}
+
+/// `text` with the five XML special characters escaped, for an attribute or element text.
+fn xml_escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c if (c as u32) < 0x20 && !matches!(c, '\n' | '\t' | '\r') => out.push_str(&format!("&#x{:x};", c as u32)),
+            c => out.push(c),
+        }
     }
-    let mut report = Report::new("prox-mc");
-    report.add_test_suite(suite);
-    report.to_string()
+    out
+}
+
+/// junit.xml: one `<testsuite>` named after the campaign, one `<testcase>` per gate, in
+/// the form of the common JUnit schema (Jenkins xunit's `junit-10.xsd`, shipped in
+/// `tests/readers/` and checked in CI): the suite carries the campaign's wall time, seed
+/// and runs; every case its measured value in `<system-out>` (`value = 0.922 (rule:
+/// passed)`, the value in full precision as in thresholds.json), a failed one a
+/// `<failure>` with the rule and the value. A gate is decided on finished statistics and costs no time
+/// of its own (`time="0.000"`); the suite's `time` is the campaign's.
+pub fn junit(info: &SuiteInfo<'_>, verdicts: &[Verdict]) -> String {
+    let failures = verdicts.iter().filter(|v| !v.passed).count();
+    let (n, time) = (verdicts.len(), format!("{:.3}", info.time_s.max(0.0)));
+    let suite = xml_escape(&format!("prox-mc.{}", info.campaign));
+    let mut xml = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    xml +=
+        &format!("<testsuites name=\"prox-mc\" tests=\"{n}\" failures=\"{failures}\" errors=\"0\" time=\"{time}\">\n");
+    xml += &format!(
+        "    <testsuite name=\"{suite}\" tests=\"{n}\" failures=\"{failures}\" errors=\"0\" skipped=\"0\" time=\"{time}\">\n"
+    );
+    xml += "        <properties>\n";
+    for (name, value) in [
+        ("prox-mc", env!("CARGO_PKG_VERSION").to_string()),
+        ("seed", info.seed.to_string()),
+        ("runs", info.runs.to_string()),
+    ] {
+        xml += &format!("            <property name=\"{name}\" value=\"{}\"/>\n", xml_escape(&value));
+    }
+    xml += "        </properties>\n";
+    for v in verdicts {
+        let label = xml_escape(&v.threshold.label());
+        let classname = xml_escape(&format!("{}.{}", info.campaign, v.threshold.controller.name()));
+        let value = match v.value {
+            Some(x) => format!("{x:?}"),
+            None => "none".into(),
+        };
+        let verdict = if v.passed { "passed" } else { "FAILED" };
+        let note = v.note.as_ref().map(|n| format!("; {n}")).unwrap_or_default();
+        let out = xml_escape(&format!("value = {value} ({}: {verdict}{note})", v.threshold.label()));
+        let message = xml_escape(&format!("{} is {}", v.threshold.label(), show(v)));
+        xml += &format!("        <testcase name=\"{label}\" classname=\"{classname}\" time=\"0.000\">\n");
+        if !v.passed {
+            xml += &format!("            <failure type=\"threshold\" message=\"{message}\"/>\n");
+        }
+        xml += &format!("            <system-out>{out}</system-out>\n");
+        xml += "        </testcase>\n";
+    }
+    xml += "    </testsuite>\n</testsuites>\n";
+    xml
 }
