@@ -208,6 +208,7 @@ fn done<T>(result: Result<T, Error>, report: impl FnOnce(&T) -> (String, bool)) 
 mod cpu_guard;
 
 fn main() -> ExitCode {
+    cmd::record_invocation(std::env::args());
     match Cli::parse().command {
         Command::Sim { file, out, force, no_plots } => {
             done(cmd::sim::sim(&file, out.as_deref(), force, no_plots), |o| (cmd::sim::report(o), true))

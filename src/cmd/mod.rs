@@ -128,6 +128,18 @@ impl Outputs {
 
 /// The "what ran" rows every report starts with: the command, its file, the seed, the
 /// wall time since `t0`, the command's own rows, and why figures are missing.
+/// The command line the binary was started with (`main.rs` records it), for report.html.
+static INVOCATION: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+
+/// Record the command line: `prox-mc` and every argument after the program name,
+/// shell-quoted (`run::shell_quote`), so report.html shows what was typed.
+pub fn record_invocation(args: impl Iterator<Item = String>) {
+    let rest: Vec<String> = args.skip(1).map(|a| run::shell_quote(&a)).collect();
+    let _ = INVOCATION.set(std::iter::once("prox-mc".to_string()).chain(rest).collect::<Vec<_>>().join(" "));
+}
+
+/// The report's "what ran" rows; `command` is the verb (`prox-mc run`), shown as the
+/// recorded command line when there is one (not when the library is called directly).
 pub fn ran(
     command: &'static str,
     file: String,
@@ -135,9 +147,9 @@ pub fn ran(
     t0: Instant,
     extra: Vec<(&'static str, String)>,
     no_plots: bool,
-) -> Ran<'static> {
+) -> Ran {
     Ran {
-        command,
+        command: INVOCATION.get().cloned().unwrap_or_else(|| command.to_string()),
         file,
         seed,
         wall_s: t0.elapsed().as_secs_f64(),

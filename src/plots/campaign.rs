@@ -175,7 +175,8 @@ impl Figure for PeakHistogramFigure<'_> {
                     h
                 })
                 .collect();
-            let top = counts.iter().flatten().fold(0.0f64, |m, x| m.max(*x)).max(1e-3) * 1.15;
+            // headroom above the tallest bar for the legend, which stays clear of every bar
+            let top = counts.iter().flatten().fold(0.0f64, |m, x| m.max(*x)).max(1e-3) * 1.6;
             let mut chart = ChartBuilder::on(area)
                 .caption(format!("{e}: steady-state peak over the final window{}", d.scope()), ("sans-serif", 22))
                 .margin(12)
@@ -576,8 +577,10 @@ pub fn campaign_figures(dir: &OutputDir, f: &CampaignFigures) -> Result<Vec<Draw
     let both =
         pair_index(f.data, ControllerKind::Aft).is_some() && pair_index(f.data, ControllerKind::PdHinf).is_some();
     if both {
-        let paired = "Paired comparison on the same scenario (common random numbers): PD-H∞ on x, AFT on y. Below the diagonal AFT is better (blue), above it PD-H∞ (vermillion). Runs that never settled sit on the 'never settled' line beyond the horizon; runs where either controller failed are left out.";
-        let settle = caption(&format!("Settling times. {paired}"));
+        let paired = "Paired comparison on the same scenario (common random numbers): PD-H∞ on x, AFT on y. Below the diagonal AFT is better (blue), above it PD-H∞ (vermillion); runs where either controller failed are left out.";
+        let settle = caption(&format!(
+            "Settling times. {paired} Runs that never settled sit on the 'never settled' line beyond the horizon."
+        ));
         drawn.push(write_figure(dir, CAMPAIGN_FIGURES[2], settle, &PairedFigure { f, settle: true })?);
         let peak = caption(&format!("Steady-state peaks (log-log). {paired}"));
         drawn.push(write_figure(dir, CAMPAIGN_FIGURES[3], peak, &PairedFigure { f, settle: false })?);

@@ -94,7 +94,7 @@ pub fn sim_table(campaign: &Campaign, scenario: &Scenario, records: &[RunRecord]
         for r in records {
             let p = published(model, r.controller)[i];
             let paper = format!("{}, {}", p.time_s, sci(p.precision));
-            let fmt_settle = |s: Option<f64>| s.map_or("not settled".to_string(), |s| format!("{s:.2}"));
+            let fmt_settle = |s: Option<f64>| s.map_or("never".to_string(), |s| format!("{s:.2}"));
             match &r.metrics {
                 Some(m) => {
                     let e = &m.errors[i];

@@ -10,8 +10,9 @@ use polars::prelude::DataFrame;
 use std::fmt::Write as _;
 
 /// What every report states about the command that wrote it.
-pub struct Ran<'a> {
-    pub command: &'a str,
+pub struct Ran {
+    /// the command line (or the verb, when the library was called directly)
+    pub command: String,
     pub file: String,
     pub seed: Option<u64>,
     pub wall_s: f64,
@@ -23,7 +24,7 @@ pub struct Ran<'a> {
 
 fn start(title: &str, ran: &Ran) -> Page {
     let mut p = Page::new(title);
-    p.meta("command", ran.command)
+    p.meta("command", &ran.command)
         .meta("file", &ran.file)
         .meta("seed", ran.seed.map_or("- (the nominal scenario draws nothing)".to_string(), |s| s.to_string()))
         .meta("prox-mc version", env!("CARGO_PKG_VERSION"))

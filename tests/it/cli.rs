@@ -277,3 +277,22 @@ fn a_cpu_without_the_build_s_instructions_is_told_so_and_exits_4() {
         }
     }
 }
+
+/// report.html's "command" row is the command line as typed, arguments included, and the
+/// paired steady-peak figure's caption does not describe the settling figure's "never
+/// settled" line, which it does not have (issue 17).
+#[test]
+fn the_report_shows_the_command_line_and_each_figure_its_own_caption() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("smoke");
+    let run = prox_mc(&["run", "campaigns/ci_smoke.yaml", "--runs", "3", "--quiet", "--out", out.to_str().unwrap()]);
+    assert_eq!(run.status.code(), Some(0), "{}", String::from_utf8_lossy(&run.stderr));
+    let html = read(&out.join("report.html"));
+    let want = format!("prox-mc run campaigns/ci_smoke.yaml --runs 3 --quiet --out {}", out.display());
+    assert!(html.contains(&want), "the command row lacks {want:?}");
+    let peak = html.find("Steady-state peaks (log-log).").expect("the paired peak caption");
+    let caption = &html[peak..peak + html[peak..].find("</").unwrap()];
+    assert!(!caption.contains("never settled"), "{caption}");
+    let settle = html.find("Settling times. Paired").expect("the paired settle caption");
+    assert!(html[settle..settle + 600].contains("never settled"));
+}
