@@ -62,4 +62,4 @@ thresholds:                           # CI gates on summary.parquet (exit code 1
   - {controller: aft, metric: w_e_settle_s, stat: settled_lo95, min: 0.95}      # rate settles: lower Wilson 95% bound
   - {controller: aft, metric: q_e_steady_peak, stat: p99, max: 0.012}            # [-] attitude precision, 99th percentile
   - {controller: aft, metric: r_e_steady_peak, stat: p95, max: 0.25}             # [m] position precision, 95th percentile
-  - {controller: aft, metric: force_peak_n, stat: max, max: 2.0e4}               # [N] worst-case force demand
+  - {controller: aft, metric: force_peak_n, stat: max, max: 2.0e+4}              # [N] worst-case force demand
