@@ -26,6 +26,7 @@ use std::marker::PhantomData;
 pub struct RawCampaign {
     /// name of the campaign; the default output directory is `results/<name>/`
     pub name: String,
+    /// one line on what the campaign is for (report.html and the manifest)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
     /// number of sampled scenarios; each is flown by every listed controller
@@ -34,11 +35,17 @@ pub struct RawCampaign {
     /// campaign seed: with the run index and parameter path it keys every random stream
     #[serde(default)]
     pub seed: u64,
+    /// the chaser: mass, inertia and initial state (own body frame)
     pub chaser: RawChaser,
+    /// the tumbling target: mass, inertia, initial state and the docking offset p_t
     pub target: RawTarget,
+    /// the external disturbance on the chaser (paper Case 1 or 2)
     pub disturbance: RawDisturbance,
+    /// the controllers flown on every scenario: aft and/or pd_hinf
     pub controllers: RawControllers,
+    /// horizon, RK4 step, final window, trace spacing and divergence bounds
     pub sim: RawSim,
+    /// the settling bands of the four errors, in their units
     pub bands: RawBands,
     /// sampled-data flight software; without it the loop is the paper's continuous one
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -116,8 +123,11 @@ pub enum RawDisturbanceModel {
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawDisturbance {
+    /// state_dependent (Case 1) or bounded (Case 2)
     pub model: RawDisturbanceModel,
+    /// the force harmonic on the chaser, chaser frame
     pub force: RawForceHarmonic,
+    /// the torque harmonic on the chaser, chaser frame
     pub torque: RawTorqueHarmonic,
 }
 
@@ -163,8 +173,10 @@ pub struct RawControllers {
 #[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawAft {
+    /// the AFT gains; a gain left out takes the paper's value
     #[serde(default)]
     pub gains: RawAftGains,
+    /// the adaptive estimates at t = 0 (default: all zero, as in the paper)
     #[serde(default)]
     pub initial_estimates: RawAftInitial,
 }
@@ -173,29 +185,53 @@ pub struct RawAft {
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RawAftGains {
+    /// attitude stiffness, eq. (23); > 0
     pub k1: f64,
+    /// finite-time rate gain on chi sig^alpha(w_e), eq. (23); > 0
     pub k2: f64,
+    /// finite-time velocity gain on sig^alpha(v_e), eq. (24); > 0
     pub k3: f64,
+    /// linear velocity gain, eq. (24); > 0
     pub k4: f64,
+    /// position stiffness, eq. (24); > 0
     pub rho1: f64,
+    /// finite-time exponent of sig^alpha, 0 < alpha < 1
     pub alpha: f64,
+    /// chi = 1 + sigma1 - exp(-sigma2 t), 0 < sigma1 < 1
     pub sigma1: f64,
+    /// [1/s] rate of chi; > 0
     pub sigma2: f64,
+    /// theta_hat adaptation gain, eq. (25); b1 b2 >= 1 (Theorem 1)
     pub b1: f64,
+    /// theta_hat leakage, eq. (25); > 0
     pub b2: f64,
+    /// m_hat adaptation gain, eq. (26); delta1 delta2 >= 1 (Theorem 1)
     pub delta1: f64,
+    /// m_hat leakage, eq. (26); > 0 (delta1 delta2 also bounds the RK4 step)
     pub delta2: f64,
+    /// vartheta_hat adaptation gain, eq. (27); beta1 beta3 >= 1 (Theorem 1)
     pub beta1: f64,
+    /// slope of tanh(beta2 w_e), eqs. (23) and (27); > 0
     pub beta2: f64,
+    /// vartheta_hat leakage, eq. (27); > 0
     pub beta3: f64,
+    /// eta_hat adaptation gain, eq. (28); beta4 beta6 >= 1 (Theorem 1)
     pub beta4: f64,
+    /// slope of tanh(beta5 v_e), eqs. (24) and (28); > 0
     pub beta5: f64,
+    /// eta_hat leakage, eq. (28); > 0
     pub beta6: f64,
+    /// c1_hat leakage, eq. (29); >= 1 (Theorem 1; also bounds the RK4 step)
     pub eps1: f64,
+    /// c1_hat gain, eq. (29); > 0
     pub eps2: f64,
+    /// eps3 = eps4 / (1 + psi1), eq. (29); > 0
     pub eps4: f64,
+    /// c2_hat leakage, eq. (30); >= 1 (Theorem 1; also bounds the RK4 step)
     pub eps5: f64,
+    /// c2_hat gain, eq. (30); > 0
     pub eps6: f64,
+    /// eps7 = eps8 / (1 + psi2), eq. (30); > 0
     pub eps8: f64,
 }
 
@@ -269,6 +305,7 @@ pub struct RawAftInitial {
 #[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawPdHinf {
+    /// the PD-H-infinity gains; a gain left out takes the paper's value
     #[serde(default)]
     pub gains: RawPdHinfGains,
 }
@@ -277,13 +314,17 @@ pub struct RawPdHinf {
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RawPdHinfGains {
+    /// f = -(1/a2)(kp1 r_e + kd1 v_e); > 0
     pub a2: f64,
+    /// tau = -(1/b3)(K_qe q_e + kd2 w_e); > 0
     pub b3: f64,
     /// [N/m]
     pub kp1: f64,
     /// [N s/m]
     pub kd1: f64,
+    /// [N m] K_qe = (s_e I - q_e^x) kp2 + kp3 (1 - s_e) I; > 0
     pub kp2: f64,
+    /// [N m] see kp2; > 0
     pub kp3: f64,
     /// [N m s/rad]
     pub kd2: f64,
@@ -310,6 +351,7 @@ pub struct RawSim {
     /// trace step that would fill the disk and the memory
     #[serde(default = "default_max_trace_rows")]
     pub max_trace_rows: u64,
+    /// sanity bounds on |r_e|, |v_e| and |w_e|: past one, a run is diverged
     #[serde(default)]
     pub divergence: RawDivergence,
 }
@@ -347,6 +389,7 @@ impl Default for RawDivergence {
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawBands {
+    /// [-] settling band of max_i |q_e,i|, the attitude error's vector part; > 0
     pub q_e: f64,
     /// [rad/s]
     pub w_e_rad_s: f64,
@@ -368,14 +411,17 @@ pub enum RawControllerName {
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawThreshold {
+    /// the controller whose statistic is gated: aft or pd_hinf
     pub controller: RawControllerName,
     /// a runs.parquet metric column, e.g. `q_e_settle_s`, `r_e_steady_peak`, `force_peak_n`
     pub metric: String,
     /// a summary.parquet statistic: count, ok_count, settled_fraction, settled_lo95,
     /// settled_hi95, mean, std, min, p05, p50, p90, p95, p99, max
     pub stat: String,
+    /// the statistic must be at most this (give max or min)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max: Option<f64>,
+    /// the statistic must be at least this (give max or min)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub min: Option<f64>,
 }
@@ -395,24 +441,36 @@ pub enum RawScalar {
 #[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum RawDist {
+    /// a normal distribution (unbounded: refused where a sign must hold)
     Normal {
+        /// mean of the normal
         mean: f64,
+        /// standard deviation (>= 0)
         std: f64,
     },
+    /// uniform on [min, max]
     Uniform {
+        /// lower end (inclusive)
         min: f64,
+        /// upper end, > min
         max: f64,
     },
     /// sampled exactly by inverse CDF, never by clipping
     TruncatedNormal {
+        /// mean of the untruncated normal
         mean: f64,
+        /// standard deviation of the untruncated normal (> 0)
         std: f64,
+        /// lower truncation point
         min: f64,
+        /// upper truncation point, > min
         max: f64,
     },
     /// `median * exp(sigma z)`
     LogNormal {
+        /// the median (> 0)
         median: f64,
+        /// the standard deviation of the log (>= 0)
         sigma: f64,
     },
     /// one of the values, each equally likely; the first is the nominal
@@ -580,11 +638,14 @@ pub enum RawVec3 {
     Elements([RawScalar; 3]),
     /// independent normals per element
     NormalVector {
+        /// per-element means and standard deviations
         normal_vector: RawNormalVector,
     },
     /// a direction uniform on the sphere, times a magnitude
     Direction {
+        /// uniform_sphere: a direction uniform on the unit sphere
         direction: RawDirection,
+        /// the vector's length, in its unit (a number or a distribution)
         magnitude: RawScalar,
     },
 }
@@ -592,7 +653,9 @@ pub enum RawVec3 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawNormalVector {
+    /// per-element means, in the vector's unit
     pub mean: [f64; 3],
+    /// per-element standard deviations (>= 0), in the vector's unit
     pub std: [f64; 3],
 }
 
@@ -646,7 +709,10 @@ pub enum RawAttitude {
     /// [q1, q2, q3, s], normalised on load
     Fixed([f64; 4]),
     /// uniform over all rotations (Haar measure)
-    UniformSo3 { uniform_so3: bool },
+    UniformSo3 {
+        /// true: uniform over all rotations
+        uniform_so3: bool,
+    },
     /// `about (x) exp(phi/2)`, rotation vector `phi ~ N(0, sigma^2 I)`
     Gaussian {
         /// [q1, q2, q3, s] the mean attitude
@@ -656,7 +722,12 @@ pub enum RawAttitude {
         angle_std_deg: f64,
     },
     /// Haar measure restricted to rotations within `max_angle_deg` of `about`
-    Within { about: [f64; 4], max_angle_deg: f64 },
+    Within {
+        /// [q1, q2, q3, s] the centre attitude
+        about: [f64; 4],
+        /// [deg] the largest rotation from `about`
+        max_angle_deg: f64,
+    },
 }
 
 #[derive(Deserialize)]

@@ -321,3 +321,38 @@ fn the_resolved_campaign_round_trips_through_manifest_json_to_the_bit() {
         assert_eq!(back.hash(), file.hash(), "{x}: the campaign read back from its JSON is another campaign");
     }
 }
+
+/// Every key of the campaign schema says what it is (issue 17): each property has a
+/// description, or, for the keys of a distribution's form (`normal`, `uniform`, ...), the
+/// form it opens has one. The AFT and PD-H-infinity gains included.
+#[test]
+fn every_key_of_the_schema_has_a_description() {
+    let schema: serde_json::Value = serde_json::from_str(&prox_mc::config::json_schema()).unwrap();
+    let mut missing = Vec::new();
+    fn walk(node: &serde_json::Value, path: &str, described: bool, missing: &mut Vec<String>) {
+        let Some(obj) = node.as_object() else { return };
+        let here = described || obj.contains_key("description");
+        if let Some(props) = obj.get("properties").and_then(|p| p.as_object()) {
+            for (k, v) in props {
+                let one_key = props.len() == 1 && here;
+                if v.get("description").is_none() && !one_key {
+                    missing.push(format!("{path}.{k}"));
+                }
+                walk(v, &format!("{path}.{k}"), false, missing);
+            }
+        }
+        for key in ["oneOf", "anyOf", "allOf"] {
+            for v in obj.get(key).and_then(|v| v.as_array()).into_iter().flatten() {
+                walk(v, path, false, missing);
+            }
+        }
+        for (k, v) in obj.get("$defs").and_then(|d| d.as_object()).into_iter().flatten() {
+            walk(v, k, false, missing);
+        }
+    }
+    walk(&schema, "", false, &mut missing);
+    assert!(missing.is_empty(), "keys without a description: {missing:?}");
+    for gain in ["k1", "k2", "rho1", "alpha", "eps8"] {
+        assert!(schema["$defs"]["RawAftGains"]["properties"][gain]["description"].is_string(), "{gain}");
+    }
+}
