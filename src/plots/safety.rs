@@ -6,7 +6,7 @@
 use super::draw::{DrawResult, Drawn, Figure, Line, colour, legend, line_panel, write_figure};
 use crate::control::ControllerKind;
 use crate::output::{OutputDir, OutputError, ParquetColumns};
-use crate::safety::DEFAULT_RADIUS_FRACTION;
+use crate::safety::Safety;
 use crate::scenario::Scenario;
 use crate::sensitivity::{CampaignData, ColumnsError, RunColumns};
 use crate::sim::{RunRecord, TraceRow};
@@ -58,7 +58,8 @@ fn radii(data: &CampaignData, runs: &dyn RunColumns) -> Result<Vec<f64>, Columns
     let p: Vec<String> = (1..=3).map(|i| format!("p_target_docking_offset_m_{i}")).collect();
     let df = runs.read(&p.iter().map(String::as_str).collect::<Vec<_>>(), data.n * nc)?;
     let c: Vec<Vec<f64>> = p.iter().map(|n| column(&df, n)).collect::<Result<_, _>>()?;
-    Ok((0..data.n).map(|i| DEFAULT_RADIUS_FRACTION * c.iter().map(|c| c[i] * c[i]).sum::<f64>().sqrt()).collect())
+    let p_t = |i: usize| nalgebra::Vector3::new(c[0][i], c[1][i], c[2][i]);
+    Ok((0..data.n).map(|i| Safety::default_for(&p_t(i)).keep_out_radius_m).collect())
 }
 
 /// Draw `fig_closest_approach` from the campaign's runs.parquet; `None` when no run
