@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=campaign.schema.json
 # Smoke campaign for CI and the tests: few runs, every kind of dispersion, two gates.
 # Same keys as paper_case1.yaml (see there for each key's meaning) plus runs, seed and thresholds.
 name: ci_smoke                        # output directory results/ci_smoke/

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=campaign.schema.json
 # Hardware campaign: the robustness.yaml dispersions (same keys, same draws) flown through the
 # hardware of a 200 kg servicer: sampled-data flight software with latency, saturating and
 # lagging thrusters and torquers with scale and misalignment errors, and noisy, biased

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=campaign.schema.json
 # Paper case 1: the Table 1 scenario under the state-dependent disturbance (Figs. 3-6, Table 2).
 # Units are in the key names; vectors are [x, y, z] in the named body's own frame.
 name: paper_case1                     # names the output directory results/<name>/

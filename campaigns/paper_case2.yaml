@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=campaign.schema.json
 # Paper case 2: the Table 1 scenario under the bounded disturbance (Figs. 7-10, Table 3).
 # Units are in the key names; vectors are [x, y, z] in the named body's own frame.
 name: paper_case2                     # names the output directory results/<name>/

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=campaign.schema.json
 # Robustness campaign: realistic dispersions of every mass, inertia, initial state, target
 # tumble and disturbance around paper case 1, flown by both controllers on the same scenarios.
 # Same keys as paper_case1.yaml (see there for each key's meaning) plus runs, seed and thresholds.

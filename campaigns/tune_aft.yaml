@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=tune.schema.json
 # Grid search of AFT gains around the paper's set, on the robustness scenarios.
 # Every candidate flies the same scenarios (runs 0..199 of robustness.yaml, seed 1), so the
 # comparison is paired; the paper's gains are one grid point (k1 700, k2 300, alpha 0.6,

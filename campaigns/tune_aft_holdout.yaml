@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=tune.schema.json
 # Held-out check of the tune_aft.yaml winner (README "Gain tuning"): the winner's gains and
 # the paper's (include_base) on 1000 fresh scenarios. Run it with a seed the search did not
 # see (seed: 2 below):  prox-mc tune campaigns/tune_aft_holdout.yaml

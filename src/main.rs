@@ -80,11 +80,11 @@ enum Command {
         #[arg(long)]
         no_plots: bool,
     },
-    /// Validate a campaign without running it; print it fully resolved (defaults filled
-    /// in) and an estimate of its run time on this machine.
+    /// Validate a campaign or a tune file without running it; print it fully resolved
+    /// (defaults filled in) and an estimate of its run time on this machine.
     #[command(after_help = EXIT_CODES)]
     Check {
-        /// campaign file (YAML)
+        /// campaign file, or tune file (it has a `base` key) (YAML)
         file: PathBuf,
         #[arg(long)]
         runs: Option<u64>,
@@ -123,8 +123,13 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
-    /// Print the JSON Schema of the campaign format (for editors).
-    Schema,
+    /// Print the JSON Schema of the campaign format (for editors and validators;
+    /// campaigns/campaign.schema.json ships it).
+    Schema {
+        /// the schema of tune files instead (campaigns/tune.schema.json)
+        #[arg(long)]
+        tune: bool,
+    },
 }
 
 /// The arguments of `run` and `tune`.
@@ -235,6 +240,6 @@ fn main() -> ExitCode {
                 (cmd::merge::report(d), d.outcome.passed())
             })
         }
-        Command::Schema => done(Ok(cmd::schema::schema()), |s| (format!("{s}\n"), true)),
+        Command::Schema { tune } => done(Ok(cmd::schema::schema(tune)), |s| (s.clone(), true)),
     }
 }

@@ -1,14 +1,22 @@
-//! `prox-mc check`: validate a campaign without running it, print it fully resolved, and
-//! estimate its run time on this machine.
+//! `prox-mc check`: validate a campaign or a tune file without running it, print it fully
+//! resolved, and estimate its run time on this machine.
 
 use super::error::Error;
 use crate::campaign::{Campaign, fly_group};
 use crate::config;
+use crate::config::tune::TuneFile;
 use crate::sim::LANE_GROUP;
+use crate::tune::{candidates, planned_simulations};
 use std::path::Path;
 use std::time::Instant;
 
 /// What `prox-mc check` found.
+pub enum Checked {
+    Campaign(Box<CheckOutcome>),
+    Tune(Box<TuneCheck>),
+}
+
+/// What `prox-mc check` found in a campaign file.
 pub struct CheckOutcome {
     pub campaign: Campaign,
     /// the resolved campaign as YAML, every default filled in
@@ -23,26 +31,105 @@ pub struct CheckOutcome {
     pub threads: usize,
 }
 
-/// Validate `file` (with the overrides), resolve it and estimate its run time by timing
-/// the first lane group (runs 0 to 3, flown as `run` flies them). Writes nothing.
-pub fn check(file: &Path, runs: Option<u64>, seed: Option<u64>) -> Result<CheckOutcome, Error> {
+/// What `prox-mc check` found in a tune file.
+pub struct TuneCheck {
+    pub tune: TuneFile,
+    /// the resolved tune file as YAML, every default filled in
+    pub resolved_yaml: String,
+    /// candidates of the search, and how many of them are skipped (Theorem 1 or the RK4
+    /// step limit)
+    pub candidates: usize,
+    pub skipped: usize,
+    /// simulations (one candidate on one scenario) the search will fly, halving included
+    pub simulations: u64,
+    /// [s] wall time of one simulation of the tuned controller, timed on the base
+    /// campaign's first lane group
+    pub simulation_s: f64,
+    /// [s] estimated wall time of the search on this machine
+    pub estimate_s: f64,
+    pub threads: usize,
+}
+
+/// Validate `file` (with the overrides): a tune file (it has a `base` key) with its base
+/// campaign, or a campaign. Resolve it and estimate its run time by timing the first lane
+/// group (runs 0 to 3, flown as `run` flies them). Writes nothing.
+pub fn check(file: &Path, runs: Option<u64>, seed: Option<u64>) -> Result<Checked, Error> {
+    if config::tune::is_tune_file(file) {
+        return check_tune(file, runs, seed).map(|t| Checked::Tune(Box::new(t)));
+    }
     let mut loaded = config::load_file(file)?;
     loaded.override_with(runs, seed)?;
     let resolved_yaml =
         loaded.resolved_yaml().map_err(|e| Error::Internal(format!("cannot print the resolved campaign: {e}")))?;
     let campaign = loaded.campaign;
-    let timed_runs = campaign.runs.clamp(1, LANE_GROUP as u64);
-    let t0 = Instant::now();
-    let _ = fly_group(&campaign, 0..timed_runs);
-    let run_s = t0.elapsed().as_secs_f64() / timed_runs as f64;
+    let (run_s, timed_runs) = time_first_group(&campaign);
     let threads = rayon::current_num_threads();
     let estimate_s = run_s * campaign.runs as f64 / threads.min(campaign.runs as usize).max(1) as f64;
-    Ok(CheckOutcome { campaign, resolved_yaml, run_s, timed_runs, estimate_s, threads })
+    Ok(Checked::Campaign(Box::new(CheckOutcome { campaign, resolved_yaml, run_s, timed_runs, estimate_s, threads })))
 }
 
-/// What `prox-mc check` prints: the resolved file, a note for a step coarser than the
-/// accuracy-matched default, and the estimate.
-pub fn report(o: &CheckOutcome) -> String {
+/// [s] wall time per run of `campaign`'s first lane group, and the runs in it.
+fn time_first_group(campaign: &Campaign) -> (f64, u64) {
+    let timed_runs = campaign.runs.clamp(1, LANE_GROUP as u64);
+    let t0 = Instant::now();
+    let _ = fly_group(campaign, 0..timed_runs);
+    (t0.elapsed().as_secs_f64() / timed_runs as f64, timed_runs)
+}
+
+fn check_tune(file: &Path, runs: Option<u64>, seed: Option<u64>) -> Result<TuneCheck, Error> {
+    let mut tune = config::tune::load(file)?;
+    tune.override_with(runs, seed)?;
+    let resolved_yaml = serde_saphyr::to_string(&tune.resolved)
+        .map_err(|e| Error::Internal(format!("cannot print the resolved tune file: {e}")))?;
+    let list = candidates(&tune.tune);
+    let skipped = list.iter().filter(|c| c.skipped.is_some()).count();
+    let simulations = planned_simulations(&tune.tune, &list);
+    // One simulation is one controller on one scenario: time the base campaign with only
+    // the tuned controller.
+    let mut base = tune.tune.base.clone();
+    base.controllers.retain(|c| c.kind() == tune.tune.controller);
+    let (simulation_s, _) = time_first_group(&base);
+    let threads = rayon::current_num_threads();
+    let estimate_s = simulation_s * simulations as f64 / threads.max(1) as f64;
+    Ok(TuneCheck {
+        candidates: list.len(),
+        skipped,
+        simulations,
+        simulation_s,
+        estimate_s,
+        threads,
+        resolved_yaml,
+        tune,
+    })
+}
+
+/// What `prox-mc check` prints.
+pub fn report(c: &Checked) -> String {
+    match c {
+        Checked::Campaign(o) => report_campaign(o),
+        Checked::Tune(t) => report_tune(t),
+    }
+}
+
+/// The resolved tune file, the search's size and the estimate.
+fn report_tune(t: &TuneCheck) -> String {
+    let mut out = t.resolved_yaml.clone();
+    out += &format!(
+        "# base campaign {} is valid\n# valid. {} candidate(s), {} skipped (Theorem 1 or the RK4 step limit), {} simulations; estimated run time: {:.1} s ({:.1} ms per simulation, on {} thread(s))\n",
+        t.tune.tune.base_path.display(),
+        t.candidates,
+        t.skipped,
+        t.simulations,
+        t.estimate_s,
+        t.simulation_s * 1e3,
+        t.threads
+    );
+    out
+}
+
+/// The resolved file, a note for a step coarser than the accuracy-matched default, and
+/// the estimate.
+fn report_campaign(o: &CheckOutcome) -> String {
     let mut out = o.resolved_yaml.clone();
     let step_s = o.campaign.sim.step_s;
     if o.campaign.spec.hardware.flight_software.is_some() {

@@ -210,6 +210,7 @@ pub fn finish_campaign(
         gates_passed: verdicts.iter().all(|v| v.passed),
         files,
         sha256,
+        provenance: super::provenance(),
     })?;
     writer.remove_parts()?;
     Ok((stats.table, verdicts, counts))

@@ -138,6 +138,12 @@ pub fn record_invocation(args: impl Iterator<Item = String>) {
     let _ = INVOCATION.set(std::iter::once("prox-mc".to_string()).chain(rest).collect::<Vec<_>>().join(" "));
 }
 
+/// The provenance manifest.json records: the command line recorded at start-up, the build
+/// and the machine.
+pub fn provenance() -> crate::output::manifest::Provenance {
+    crate::output::manifest::Provenance::here(INVOCATION.get().cloned())
+}
+
 /// The report's "what ran" rows; `command` is the verb (`prox-mc run`), shown as the
 /// recorded command line when there is one (not when the library is called directly).
 pub fn ran(

@@ -96,6 +96,7 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<Done<TuneOutcome>, Error>
     )?;
     out.written(crate::report::html::REPORT);
     let flyable = outcome.candidates.iter().filter(|c| c.skipped.is_none()).count() as u64;
+    let sha256 = out.checksums()?;
     out.manifest(|files| TuneManifest {
         manifest_version: MANIFEST_VERSION,
         prox_mc_version: env!("CARGO_PKG_VERSION").into(),
@@ -116,6 +117,8 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<Done<TuneOutcome>, Error>
         wall_s: outcome.wall_s,
         threads: rayon::current_num_threads(),
         files,
+        sha256,
+        provenance: super::provenance(),
     })?;
     let dir = out.finish()?;
     writer.remove_parts()?;

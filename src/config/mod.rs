@@ -12,6 +12,7 @@
 mod hardware;
 pub mod raw;
 mod safety;
+pub mod schema;
 pub mod tune;
 
 use crate::campaign::Campaign;
@@ -671,5 +672,5 @@ fn validate(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
 
 /// The JSON Schema of the campaign format, derived from the same serde structs that read it.
 pub fn json_schema() -> String {
-    serde_json::to_string_pretty(&schemars::schema_for!(RawCampaign)).expect("a schema serialises")
+    schema::text(&schema::campaign())
 }

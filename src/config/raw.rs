@@ -446,6 +446,7 @@ pub enum RawDist {
         /// mean of the normal
         mean: f64,
         /// standard deviation (>= 0)
+        #[schemars(range(min = 0))]
         std: f64,
     },
     /// uniform on [min, max]
@@ -460,6 +461,7 @@ pub enum RawDist {
         /// mean of the untruncated normal
         mean: f64,
         /// standard deviation of the untruncated normal (> 0)
+        #[schemars(extend("exclusiveMinimum" = 0))]
         std: f64,
         /// lower truncation point
         min: f64,
@@ -469,8 +471,10 @@ pub enum RawDist {
     /// `median * exp(sigma z)`
     LogNormal {
         /// the median (> 0)
+        #[schemars(extend("exclusiveMinimum" = 0))]
         median: f64,
         /// the standard deviation of the log (>= 0)
+        #[schemars(range(min = 0))]
         sigma: f64,
     },
     /// one of the values, each equally likely; the first is the nominal

@@ -8,6 +8,7 @@ use crate::control::ControllerKind;
 use crate::gates::{Bound, Threshold};
 use crate::summary::{StatRule, stat_rules};
 use crate::tune::{GainSpace, Search, StatRef, TuneSpec, linspace, logspace};
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -17,11 +18,12 @@ use std::path::{Path, PathBuf};
 pub const MAX_CANDIDATES: u64 = 100_000;
 
 /// A tune file as written.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawTune {
     /// name of the search; the default output directory is `results/<name>/`
     pub name: String,
+    /// one line on what the search is for (report.html and the manifest)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
     /// campaign file (relative to this file) that supplies the scenario distributions,
@@ -66,7 +68,7 @@ fn yes() -> bool {
     true
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum RawSearch {
     /// the cartesian product of every gain's values
@@ -78,7 +80,7 @@ pub enum RawSearch {
 }
 
 /// The values a gain may take.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(untagged)]
 pub enum RawGainSpace {
     One(f64),
@@ -86,7 +88,7 @@ pub enum RawGainSpace {
     Form(RawGainForm),
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum RawGainForm {
     /// `[min, max, n]`: n evenly spaced values
@@ -95,23 +97,37 @@ pub enum RawGainForm {
     /// the ends are the values, not their exponents)
     Logspace(f64, f64, u64),
     /// a range for random and Latin-hypercube searches
-    Uniform { min: f64, max: f64 },
+    Uniform {
+        /// lower end of the range
+        min: f64,
+        /// upper end, > min
+        max: f64,
+    },
     /// a range sampled uniformly in log(value)
-    LogUniform { min: f64, max: f64 },
+    LogUniform {
+        /// lower end of the range, > 0
+        min: f64,
+        /// upper end, > min
+        max: f64,
+    },
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawConstraint {
+    /// a runs.parquet metric column, e.g. `q_e_settle_s`
     pub metric: String,
+    /// a summary.parquet statistic, e.g. `settled_fraction`
     pub stat: String,
+    /// the statistic must be at least this (give min or max)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub min: Option<f64>,
+    /// the statistic must be at most this (give min or max)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max: Option<f64>,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawHalving {
     /// scenarios of the first rung
@@ -153,6 +169,15 @@ impl TuneFile {
         }
         Ok(())
     }
+}
+
+/// Whether the file at `path` is a tune file rather than a campaign: a YAML mapping with
+/// the tune-only key `base`. Anything else (unreadable, not a mapping) is left to the
+/// campaign parser, whose errors say what is wrong.
+pub fn is_tune_file(path: &Path) -> bool {
+    let Ok(text) = super::read_text(path) else { return false };
+    let keys: Result<BTreeMap<String, serde::de::IgnoredAny>, _> = serde_saphyr::from_str(&text);
+    keys.is_ok_and(|k| k.contains_key("base"))
 }
 
 /// Read, parse and validate a tune file and its base campaign.

@@ -2,8 +2,9 @@
 //! tune directory), and state.json of an interrupted campaign's parts. Each is one serde
 //! type, written and read by the same code.
 //!
-//! Versioning: every manifest carries [`MANIFEST_VERSION`] (2 since the part ledger and
-//! the files' SHA-256 were added; 1 had neither). Any change to a manifest's
+//! Versioning: every manifest carries [`MANIFEST_VERSION`] (3 since the provenance of
+//! issue 17 was added, 2 since the part ledger and the files' SHA-256 were added; 1 had
+//! neither). Any change to a manifest's
 //! fields or their meaning increments it, and a reader accepts only the version it was
 //! built with: a directory written by another version is refused with a message that
 //! says which version wrote it and what to do, never misread. (Unknown fields are refused
@@ -17,7 +18,43 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The version of manifest.json this prox-mc writes and reads.
-pub const MANIFEST_VERSION: u32 = 2;
+pub const MANIFEST_VERSION: u32 = 3;
+
+/// Where a result came from (issue 17): the command, the build and the machine.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// the full command line, shell-quoted (null when called as a library)
+    pub command_line: Option<String>,
+    /// the git commit prox-mc was built from (null when not built from a git checkout)
+    pub git_commit: Option<String>,
+    /// the CPU model (`model name` of /proc/cpuinfo; null off Linux)
+    pub cpu_model: Option<String>,
+    /// logical CPUs the operating system reports
+    pub logical_cpus: usize,
+    /// the operating system and architecture prox-mc was built for
+    pub target: String,
+}
+
+impl Provenance {
+    /// This process's provenance, with `command_line` as recorded at start-up.
+    pub fn here(command_line: Option<String>) -> Self {
+        Self {
+            command_line,
+            git_commit: option_env!("PROX_MC_GIT_COMMIT").map(str::to_string),
+            cpu_model: cpu_model(),
+            logical_cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            target: format!("{}-{}", std::env::consts::ARCH, std::env::consts::OS),
+        }
+    }
+}
+
+/// The `model name` of the first processor in /proc/cpuinfo.
+pub fn cpu_model() -> Option<String> {
+    let info = std::fs::read_to_string("/proc/cpuinfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("model name"))?;
+    Some(line.split_once(':')?.1.trim().to_string())
+}
 
 /// Where a campaign directory stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -105,6 +142,8 @@ pub struct CompleteManifest {
     /// SHA-256 of every file of `files` but the Hive directory and manifest.json itself,
     /// as 64 hex digits: what `merge` checks a shard's runs.parquet against
     pub sha256: BTreeMap<String, String>,
+    /// the command line, build and machine that wrote this directory
+    pub provenance: Provenance,
 }
 
 /// A campaign directory's manifest.json, either state.
@@ -191,6 +230,10 @@ pub struct TuneManifest {
     pub wall_s: f64,
     pub threads: usize,
     pub files: Vec<String>,
+    /// SHA-256 of every file of `files` but manifest.json itself, as 64 hex digits
+    pub sha256: BTreeMap<String, String>,
+    /// the command line, build and machine that wrote this directory
+    pub provenance: Provenance,
 }
 
 /// One rung of a tune manifest.

@@ -211,17 +211,24 @@ fn numeric(cell: &str) -> bool {
     head.parse::<f64>().is_ok() || matches!(head, "never" | "-" | "not" | "diverged")
 }
 
-/// A data frame as an HTML table (numbers to 6 significant figures, nulls as "-").
+/// A data frame as an HTML table: each column's numbers in one form (`NumberForm`), nulls
+/// as "-".
 pub fn frame_table(df: &DataFrame) -> String {
     let mut out = String::from("<div class=\"scroll\"><table>\n<tr>");
     for c in df.columns() {
         let _ = write!(out, "<th>{}</th>", escape(c.name()));
     }
     out.push_str("</tr>\n");
+    // One number form per column, so that a column's values line up and compare by eye.
+    let forms: Vec<NumberForm> = df
+        .columns()
+        .iter()
+        .map(|c| NumberForm::of((0..df.height()).filter_map(|i| c.get(i).ok().and_then(|v| float(&v)))))
+        .collect();
     for i in 0..df.height() {
         out.push_str("<tr>");
-        for c in df.columns() {
-            let v = c.get(i).map(|v| cell(&v)).unwrap_or_default();
+        for (c, form) in df.columns().iter().zip(&forms) {
+            let v = c.get(i).map(|v| cell(&v, *form)).unwrap_or_default();
             let _ = write!(out, "<td{}>{}</td>", if numeric(&v) { " class=\"n\"" } else { "" }, escape(&v));
         }
         out.push_str("</tr>\n");
@@ -230,14 +237,68 @@ pub fn frame_table(df: &DataFrame) -> String {
     out
 }
 
-fn cell(v: &AnyValue) -> String {
+fn float(v: &AnyValue) -> Option<f64> {
+    match v {
+        AnyValue::Float64(x) => Some(*x),
+        AnyValue::Float32(x) => Some(f64::from(*x)),
+        _ => None,
+    }
+}
+
+fn cell(v: &AnyValue, form: NumberForm) -> String {
     match v {
         AnyValue::Null => "-".into(),
-        AnyValue::Float64(x) => number(*x),
-        AnyValue::Float32(x) => number(f64::from(*x)),
+        AnyValue::Float64(_) | AnyValue::Float32(_) => form.write(float(v).expect("a float")),
         AnyValue::String(s) => s.to_string(),
         AnyValue::StringOwned(s) => s.to_string(),
         other => other.to_string(),
+    }
+}
+
+/// How every number of one table column is written.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NumberForm {
+    /// fixed point with this many decimals
+    Fixed(usize),
+    /// scientific, six significant figures
+    Sci,
+}
+
+impl NumberForm {
+    /// The form of a column of `values`: fixed point when every finite non-zero magnitude
+    /// lies in [1e-3, 1e6) within a factor 1e4 of the largest (six significant figures
+    /// of the largest, none lost to the smallest beyond that factor), whole numbers
+    /// without decimals; scientific otherwise.
+    pub fn of(values: impl Iterator<Item = f64>) -> Self {
+        let (mut lo, mut hi, mut whole) = (f64::INFINITY, 0.0f64, true);
+        for x in values.filter(|x| x.is_finite() && *x != 0.0) {
+            (lo, hi) = (lo.min(x.abs()), hi.max(x.abs()));
+            whole &= x.fract() == 0.0 && x.abs() < 1e15;
+        }
+        if hi == 0.0 {
+            return Self::Fixed(0);
+        }
+        if whole && hi < 1e6 {
+            return Self::Fixed(0);
+        }
+        if lo >= 1e-3 && hi < 1e6 && hi / lo <= 1e4 {
+            Self::Fixed((5 - hi.log10().floor() as i32).max(0) as usize)
+        } else {
+            Self::Sci
+        }
+    }
+
+    pub fn write(self, x: f64) -> String {
+        if x.is_infinite() {
+            return if x > 0.0 { "inf".into() } else { "-inf".into() };
+        }
+        if x.is_nan() {
+            return "NaN".into();
+        }
+        match self {
+            Self::Fixed(d) => format!("{x:.d$}"),
+            Self::Sci => format!("{x:.5e}"),
+        }
     }
 }
 
@@ -287,5 +348,31 @@ mod tests {
         assert_eq!(number(0.00123456789), "0.00123457");
         assert_eq!(number(1.5e-7), "1.50000e-7");
         assert_eq!(number(f64::INFINITY), "inf");
+    }
+
+    /// Every column of a report table has one number form (issue 17: the paired table
+    /// mixed fixed and scientific forms within a column).
+    #[test]
+    fn a_column_is_written_in_one_form() {
+        use polars::prelude::*;
+        let df = df!(
+            "mixed" => [0.5, 1.2e-5, 3.0],
+            "plain" => [0.5, 12.25, 3.0],
+            "whole" => [1.0, 200.0, 0.0],
+            "wide" => [0.5, 2.0e4, 1.0],
+        )
+        .unwrap();
+        let html = frame_table(&df);
+        assert!(
+            html.contains("<td class=\"n\">5.00000e-1</td><td class=\"n\">0.5000</td><td class=\"n\">1</td>"),
+            "{html}"
+        );
+        assert!(
+            html.contains("<td class=\"n\">1.20000e-5</td><td class=\"n\">12.2500</td><td class=\"n\">200</td>"),
+            "{html}"
+        );
+        // 0.5 and 2e4: a factor 4e4 apart, so scientific.
+        assert!(html.contains("<td class=\"n\">2.00000e4</td>"), "{html}");
+        assert_eq!(NumberForm::of([0.0, f64::NAN].into_iter()), NumberForm::Fixed(0));
     }
 }

@@ -67,10 +67,49 @@ pub fn time_to_band(trace: &[TraceRow], kind: ControllerKind, i: usize, band: f6
     if seen { obs.finish().settle_s } else { None }
 }
 
-/// The sim table: for each error, its band, and per controller the settling time against
-/// the band, the steady-state peak over the final window, the time to reach the paper's
+/// Widest line `prox-mc sim` prints, in characters (a terminal or a README code column).
+pub const SIM_TABLE_WIDTH: usize = 100;
+
+/// `text` broken into lines of at most [`SIM_TABLE_WIDTH`] characters, each continuation
+/// indented by two spaces. Breaks fall after a ", " or "; " (so that a value keeps its
+/// unit), and inside a clause at a space only when the clause alone is too wide.
+fn wrap(text: &str) -> String {
+    let mut clauses: Vec<String> = Vec::new();
+    let mut rest = text;
+    while let Some(at) = rest.find(", ").into_iter().chain(rest.find("; ")).min() {
+        clauses.push(rest[..at + 2].to_string());
+        rest = &rest[at + 2..];
+    }
+    clauses.push(rest.to_string());
+    let mut lines: Vec<String> = vec![String::new()];
+    for clause in clauses {
+        for word in split_to_fit(&clause) {
+            let line = lines.last_mut().expect("one line at least");
+            if !line.trim().is_empty()
+                && line.trim_end().chars().count() + 1 + word.trim_end().chars().count() > SIM_TABLE_WIDTH
+            {
+                lines.push(format!("  {}", word.trim_start()));
+            } else {
+                *line += &word;
+            }
+        }
+    }
+    lines.iter().map(|l| l.trim_end().to_string() + "\n").collect()
+}
+
+/// A clause as one piece, or at its spaces when it is wider than a line.
+fn split_to_fit(clause: &str) -> Vec<String> {
+    if clause.trim_end().chars().count() + 2 <= SIM_TABLE_WIDTH {
+        return vec![clause.to_string()];
+    }
+    clause.split_inclusive(' ').map(str::to_string).collect()
+}
+
+/// The sim table: one row per error and controller, with the band, the settling time
+/// against it, the steady-state peak over the final window, the time to reach the paper's
 /// stated precision for that controller (from the trace), and the paper's published time
-/// and precision. Markdown, so that the README can carry it verbatim.
+/// and precision; then the effort, the approach and the AFT estimates. Markdown, so that
+/// the README can carry it verbatim, and no line wider than [`SIM_TABLE_WIDTH`].
 pub fn sim_table(campaign: &Campaign, scenario: &Scenario, records: &[RunRecord], trace: &[TraceRow]) -> String {
     let model = scenario.disturbance.model;
     let table_no = match model {
@@ -79,37 +118,37 @@ pub fn sim_table(campaign: &Campaign, scenario: &Scenario, records: &[RunRecord]
     };
     let b = &campaign.sim.bands;
     let bands = [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s];
-    let mut out = String::new();
-    let mut header = String::from("| error | unit | band |");
-    let mut rule = String::from("|---|---|---|");
-    for r in records {
-        let l = r.controller.label();
-        header +=
-            &format!(" {l} settle [s] | {l} steady peak | {l} to paper precision [s] | paper {l} [s, precision] |");
-        rule += "---:|---:|---:|---:|";
-    }
-    out += &format!("{header}\n{rule}\n");
+    let mut out = String::from(
+        "| error | controller | band | settle [s] | steady peak | to paper prec. [s] | paper [s, prec.] |\n\
+         |---|---|---:|---:|---:|---:|---:|\n",
+    );
+    let fmt_settle = |s: Option<f64>| s.map_or("never".to_string(), |s| format!("{s:.2}"));
     for (i, name) in ERROR_NAMES.iter().enumerate() {
-        let mut line = format!("| {name} | {} | {} |", ERROR_UNITS[i], sci(bands[i]));
         for r in records {
             let p = published(model, r.controller)[i];
-            let paper = format!("{}, {}", p.time_s, sci(p.precision));
-            let fmt_settle = |s: Option<f64>| s.map_or("never".to_string(), |s| format!("{s:.2}"));
-            match &r.metrics {
-                Some(m) => {
-                    let e = &m.errors[i];
-                    let to_paper = fmt_settle(time_to_band(trace, r.controller, i, p.precision));
-                    line += &format!(" {} | {} | {to_paper} | {paper} |", fmt_settle(e.settle_s), sci(e.steady_peak));
-                }
-                None => line += &format!(" diverged | - | - | {paper} |"),
-            }
+            let (settle, peak, to_paper) = match &r.metrics {
+                Some(m) => (
+                    fmt_settle(m.errors[i].settle_s),
+                    sci(m.errors[i].steady_peak),
+                    fmt_settle(time_to_band(trace, r.controller, i, p.precision)),
+                ),
+                None => ("diverged".to_string(), "-".to_string(), "-".to_string()),
+            };
+            out += &format!(
+                "| {name} [{}] | {} | {} | {settle} | {peak} | {to_paper} | {}, {} |\n",
+                ERROR_UNITS[i],
+                r.controller.label(),
+                sci(bands[i]),
+                p.time_s,
+                sci(p.precision)
+            );
         }
-        out += &format!("{line}\n");
     }
-    out += &format!(
-        "\nsettle: last entry into max_i |e_i| < band, to the end of the {} s horizon; steady peak: max_i |e_i| over the final {} s; to paper precision: the same with the paper's precision for that controller as the band, read from the trace ({} s spacing). Paper columns: {table_no}.\n",
+    out += "\n";
+    out += &wrap(&format!(
+        "settle: last entry into max_i |e_i| < band, to the end of the {} s horizon; steady peak: max_i |e_i| over the final {} s; to paper prec.: the same with the paper's precision for that controller as the band, read from the trace ({} s spacing). Paper columns: {table_no}.",
         campaign.sim.horizon_s, campaign.sim.final_window_s, campaign.trace_step_s
-    );
+    ));
     for r in records {
         match (&r.status, &r.metrics) {
             (RunStatus::Diverged { at_s, reason }, _) => {
@@ -123,16 +162,16 @@ pub fn sim_table(campaign: &Campaign, scenario: &Scenario, records: &[RunRecord]
             }
             (RunStatus::Ok, Some(m)) => {
                 let e = &m.effort;
-                out += &format!(
-                    "{}: force impulse {} N s, torque impulse {} N m s, peak |f| {} N, peak |tau| {} N m, delta-v {} m/s\n",
+                out += &wrap(&format!(
+                    "{}: force impulse {} N s, torque impulse {} N m s, peak |f| {} N, peak |tau| {} N m, delta-v {} m/s",
                     r.controller.label(),
                     sci(e.force_impulse_ns),
                     sci(e.torque_impulse_nms),
                     sci(e.force_peak_n),
                     sci(e.torque_peak_nm),
                     sci(e.delta_v_m_s)
-                );
-                out += &approach_line(r.controller.label(), &m.safety, &scenario.safety);
+                ));
+                out += &wrap(approach_line(r.controller.label(), &m.safety, &scenario.safety).trim_end());
             }
             (RunStatus::Ok, None) => {}
         }
@@ -169,8 +208,8 @@ fn estimates_line(sc: &Scenario, trace: &[TraceRow]) -> Option<String> {
     let theta_true = sc.chaser.inertia.theta().amax();
     let vartheta_true = spectral(j) * spectral(sc.target.inertia.inverse()) * spectral(jt);
     let eta_true = sc.chaser.mass_kg * spectral(jt) * spectral(sc.target.inertia.inverse());
-    Some(format!(
-        "AFT estimates, largest |value| over the run (the constant each bounds): theta_hat {} kg m^2 ({}), m_hat {} kg ({}), vartheta_hat {} kg m^2 ({}), eta_hat {} kg (m cond(J_t) = {}), c1_hat {} N m, c2_hat {} N\n",
+    Some(wrap(&format!(
+        "AFT estimates (largest |value| over the run; in brackets the constant each bounds): theta_hat {} kg m^2 ({}), m_hat {} kg ({}), vartheta_hat {} kg m^2 ({}), eta_hat {} kg (m cond(J_t) = {}), c1_hat {} N m, c2_hat {} N",
         sci(peak(0..6)),
         sci(theta_true),
         sci(peak(6..7)),
@@ -181,7 +220,7 @@ fn estimates_line(sc: &Scenario, trace: &[TraceRow]) -> Option<String> {
         sci(eta_true),
         sci(peak(9..10)),
         sci(peak(10..11)),
-    ))
+    )))
 }
 
 /// The printed result of `prox-mc run`: per controller and error, the settled fraction

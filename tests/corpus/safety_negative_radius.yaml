@@ -87,8 +87,8 @@ sim:
   final_window_s: 10.0                # window of the steady-state peak and rms, at the end of the horizon
   trace_step_s: 0.01                  # spacing of trace.parquet rows (a multiple of step_s)
   divergence:                         # sanity bounds: past any of them a run is 'diverged'
-    r_e_m: 1.0e4                      # |r_e| bound
-    v_e_m_s: 1.0e3                    # |v_e| bound
+    r_e_m: 1.0e+4                      # |r_e| bound
+    v_e_m_s: 1.0e+3                    # |v_e| bound
     w_e_rad_s: 50.0                   # |w_e| bound
 
 bands:                                # settling bands (the paper's AFT precision column, used for both controllers)

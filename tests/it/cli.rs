@@ -21,7 +21,7 @@ fn sim_writes_the_contract_columns_and_refuses_to_overwrite() {
     let run = prox_mc(&["sim", "campaigns/paper_case1.yaml", "--out", o]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let stdout = String::from_utf8_lossy(&run.stdout);
-    assert!(stdout.contains("| q_e |") && stdout.contains("paper AFT"), "{stdout}");
+    assert!(stdout.contains("| q_e [-] | AFT |") && stdout.contains("paper [s, prec.]"), "{stdout}");
 
     let runs = read_parquet(&out.join("runs.parquet"));
     assert_eq!(runs.height(), 2);
@@ -113,7 +113,7 @@ fn sim_draws_nonblank_figures_unless_no_plots() {
         &prox_mc::plots::SIM_FIGURES,
         &["prox-mc sim", "Comparison with the paper", "Table 2, Case 1", "paper_case1.yaml"],
     );
-    assert!(html.contains("<th>AFT settle [s]</th>"), "the comparison is an HTML table");
+    assert!(html.contains("<th>settle [s]</th>"), "the comparison is an HTML table");
     let bare = tmp.path().join("bare");
     let o = prox_mc(&["sim", "campaigns/paper_case1.yaml", "--out", bare.to_str().unwrap(), "--no-plots"]);
     assert!(o.status.success());
@@ -145,11 +145,11 @@ fn rejects(edit: impl Fn(String) -> String, needles: &[&str]) {
 #[test]
 fn invalid_files_are_rejected_with_exit_code_2_and_nothing_written() {
     // A wrong-typed key, with its position.
-    rejects(|t| t.replacen("mass_kg: 200.0", "mass_kg: heavy", 1), &["mass_kg", "line 7"]);
+    rejects(|t| t.replacen("mass_kg: 200.0", "mass_kg: heavy", 1), &["mass_kg", "line 8"]);
     // An unknown key, with its position.
     rejects(
         |t| t.replacen("  rate_rad_s: [0.0, 0.0, 0.0]", "  rate_rad_s: [0.0, 0.0, 0.0]\n  colour: red", 1),
-        &["colour", "line 16 column 3"],
+        &["colour", "line 17 column 3"],
     );
     rejects(|t| t.replacen("  horizon_s: 40.0", "  horizon_s: 40.0\n  horizon: 40.0", 1), &["horizon"]);
     // A negative mass.
@@ -282,7 +282,7 @@ fn a_cpu_without_the_build_s_instructions_is_told_so_and_exits_4() {
 /// paired steady-peak figure's caption does not describe the settling figure's "never
 /// settled" line, which it does not have (issue 17).
 #[test]
-fn the_report_shows_the_command_line_and_each_figure_its_own_caption() {
+fn the_report_shows_the_command_line_and_each_figure_its_own_caption_and_the_manifest_its_provenance() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("smoke");
     let run = prox_mc(&["run", "campaigns/ci_smoke.yaml", "--runs", "3", "--quiet", "--out", out.to_str().unwrap()]);
@@ -295,4 +295,28 @@ fn the_report_shows_the_command_line_and_each_figure_its_own_caption() {
     assert!(!caption.contains("never settled"), "{caption}");
     let settle = html.find("Settling times. Paired").expect("the paired settle caption");
     assert!(html[settle..settle + 600].contains("never settled"));
+
+    // manifest.json's provenance (issue 17): the command line, the commit this binary was
+    // built from (git, when the repository is a checkout), the CPU (/proc/cpuinfo), and a
+    // SHA-256 of every file, recomputed here with sha256sum.
+    let m: serde_json::Value = serde_json::from_str(&read(&out.join("manifest.json"))).unwrap();
+    let p = &m["provenance"];
+    assert_eq!(p["command_line"], want.as_str(), "{p}");
+    let head = Command::new("git").args(["rev-parse", "HEAD"]).current_dir(repo()).output();
+    if let Some(h) = head.ok().filter(|h| h.status.success()) {
+        // The binary was built from this checkout's HEAD (cargo reruns the build script
+        // when HEAD moves).
+        assert_eq!(p["git_commit"], String::from_utf8_lossy(&h.stdout).trim(), "{p}");
+    }
+    if let Ok(info) = std::fs::read_to_string("/proc/cpuinfo") {
+        let model = info.lines().find(|l| l.starts_with("model name")).map(|l| l.split_once(':').unwrap().1.trim());
+        assert_eq!(p["cpu_model"].as_str(), model, "{p}");
+    }
+    let files: Vec<&str> = m["files"].as_array().unwrap().iter().map(|f| f.as_str().unwrap()).collect();
+    let sums = m["sha256"].as_object().unwrap();
+    assert_eq!(sums.len(), files.len() - 1, "every file but manifest.json");
+    for (file, sum) in sums {
+        let o = Command::new("sha256sum").arg(out.join(file)).output().expect("sha256sum (coreutils)");
+        assert_eq!(String::from_utf8_lossy(&o.stdout).split_whitespace().next(), sum.as_str(), "{file}");
+    }
 }

@@ -191,6 +191,9 @@ fn readme_tables_match_what_sim_prints() {
         let end = begin + readme[begin..].find("<!-- /sim -->").expect("closing marker");
         let body = readme[begin..end].trim().trim_start_matches("```text").trim_end_matches("```").trim();
         assert_eq!(body, table.trim(), "README table for {name} is stale: rerun `prox-mc sim campaigns/{name}.yaml`");
+        // It fits a terminal (issue 17: it was 205-280 characters wide).
+        let widest = table.lines().map(|l| l.chars().count()).max().unwrap();
+        assert!(widest <= prox_mc::report::SIM_TABLE_WIDTH, "{widest} characters:\n{table}");
     }
 }
 

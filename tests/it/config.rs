@@ -322,12 +322,22 @@ fn the_resolved_campaign_round_trips_through_manifest_json_to_the_bit() {
     }
 }
 
-/// Every key of the campaign schema says what it is (issue 17): each property has a
-/// description, or, for the keys of a distribution's form (`normal`, `uniform`, ...), the
-/// form it opens has one. The AFT and PD-H-infinity gains included.
+/// Every key of the campaign and tune schemas says what it is (issue 17): each property
+/// has a description, or, for the keys of a distribution's form (`normal`, `uniform`, ...),
+/// the form it opens has one. The AFT and PD-H-infinity gains included.
 #[test]
 fn every_key_of_the_schema_has_a_description() {
-    let schema: serde_json::Value = serde_json::from_str(&prox_mc::config::json_schema()).unwrap();
+    use prox_mc::config::schema;
+    for schema in [schema::campaign(), schema::tune()] {
+        every_key_described(&schema);
+    }
+    let schema = schema::campaign();
+    for gain in ["k1", "k2", "rho1", "alpha", "eps8"] {
+        assert!(schema["$defs"]["RawAftGains"]["properties"][gain]["description"].is_string(), "{gain}");
+    }
+}
+
+fn every_key_described(schema: &serde_json::Value) {
     let mut missing = Vec::new();
     fn walk(node: &serde_json::Value, path: &str, described: bool, missing: &mut Vec<String>) {
         let Some(obj) = node.as_object() else { return };
@@ -350,9 +360,70 @@ fn every_key_of_the_schema_has_a_description() {
             walk(v, k, false, missing);
         }
     }
-    walk(&schema, "", false, &mut missing);
-    assert!(missing.is_empty(), "keys without a description: {missing:?}");
-    for gain in ["k1", "k2", "rho1", "alpha", "eps8"] {
-        assert!(schema["$defs"]["RawAftGains"]["properties"][gain]["description"].is_string(), "{gain}");
+    walk(schema, "", false, &mut missing);
+    assert!(missing.is_empty(), "keys without a description in {}: {missing:?}", schema["title"]);
+}
+
+/// The schema files shipped for editors (`# yaml-language-server: $schema=...` in every
+/// shipped campaign) are the schemas `prox-mc schema` prints: regenerate them with
+/// `prox-mc schema > campaigns/campaign.schema.json` and
+/// `prox-mc schema --tune > campaigns/tune.schema.json`.
+#[test]
+fn the_shipped_schema_files_are_current() {
+    use prox_mc::config::schema;
+    let dir = repo().join("campaigns");
+    for (file, schema) in [("campaign.schema.json", schema::campaign()), ("tune.schema.json", schema::tune())] {
+        let shipped = std::fs::read_to_string(dir.join(file)).unwrap();
+        assert!(shipped == schema::text(&schema), "campaigns/{file} is stale: regenerate it with prox-mc schema");
     }
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "yaml") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let kind = if text.lines().any(|l| l.starts_with("base:")) { "tune" } else { "campaign" };
+            let line = format!("# yaml-language-server: $schema={kind}.schema.json");
+            assert_eq!(text.lines().next(), Some(line.as_str()), "{}", path.display());
+        }
+    }
+}
+
+/// The schema states the rules of `check` it can (issue 17), each from the code that
+/// enforces it: a gate's metric and statistic are enumerated and their pairing follows
+/// `stat_rules`, a gate needs exactly one of max and min, and runs and the gains carry
+/// their bounds. The Python check (tests/readers/schema_check.py) runs an outside
+/// validator over the shipped files and the corpus; this one pins the rules themselves.
+#[test]
+fn the_schema_states_the_rules_of_check() {
+    let schema = prox_mc::config::schema::campaign();
+    assert_eq!(schema["properties"]["runs"]["minimum"], 1);
+    assert_eq!(schema["properties"]["runs"]["maximum"], config::MAX_RUNS);
+    let gate = &schema["$defs"]["RawThreshold"];
+    let metrics: Vec<&str> =
+        gate["properties"]["metric"]["enum"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    assert_eq!(metrics, prox_mc::sim::METRIC_NAMES.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(gate["properties"]["stat"]["enum"].as_array().unwrap().len(), prox_mc::summary::STAT_NAMES.len());
+    assert_eq!(gate["oneOf"], serde_json::json!([{"required": ["max"]}, {"required": ["min"]}]));
+    // settled_* only of the settling times, clear_* only of the violation times.
+    let only = |stat: &str| -> Vec<String> {
+        let rule = gate["allOf"].as_array().unwrap().iter().find(|c| c["if"]["properties"]["stat"]["const"] == stat);
+        rule.map(|r| {
+            r["then"]["properties"]["metric"]["enum"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_str().unwrap().to_string())
+                .collect()
+        })
+        .unwrap_or_default()
+    };
+    assert_eq!(only("settled_fraction"), ["q_e_settle_s", "w_e_settle_s", "r_e_settle_s", "v_e_settle_s"]);
+    assert_eq!(only("clear_lo95"), ["keep_out_time_s", "corridor_violation_time_s"]);
+    assert!(only("p95").is_empty(), "p95 applies to every metric");
+    let aft = &schema["$defs"]["RawAftGains"]["properties"];
+    assert_eq!(aft["alpha"]["exclusiveMaximum"], 1);
+    assert_eq!(aft["eps1"]["minimum"], 1);
+    assert_eq!(aft["k1"]["exclusiveMinimum"], 0);
+    let tune = prox_mc::config::schema::tune();
+    let pd = &tune["allOf"][1]["then"]["properties"]["gains"]["propertyNames"]["enum"];
+    assert_eq!(pd.as_array().unwrap().len(), 7, "{pd}");
 }

@@ -29,10 +29,11 @@ const FORBIDDEN: [(&str, &[&str]); 3] = [
     ("engine", &["std::fs", "fs::", "File::", "plotters", "indicatif"]),
 ];
 
-/// The module path of a file under `src/` (`None` for the binary's files).
+/// The module path of a file under `src/` (`None` for the binary's files and the build
+/// script, which are not modules of the library).
 fn module_of(rel: &str) -> Option<Vec<String>> {
     let rel = rel.strip_suffix(".rs")?;
-    if rel == "main" || rel == "cpu_guard" {
+    if rel == "main" || rel == "cpu_guard" || rel == "build" {
         return None;
     }
     if rel == "lib" {

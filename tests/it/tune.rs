@@ -375,3 +375,31 @@ fn objective_is_infinite_when_a_term_is_missing_or_failures_are_hidden() {
     }
     assert_eq!(objective(&t, &missing), f64::INFINITY);
 }
+
+/// `prox-mc check` takes tune files (issue 17): it validates the tune file and its base
+/// campaign, prints the resolved tune file (which reads back as a tune file) and the size
+/// of the search, writes nothing, and refuses an invalid one with exit 2 naming the field.
+#[test]
+fn check_validates_a_tune_file_and_writes_nothing() {
+    let (tmp, file) = setup(GRID);
+    let before: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let o = prox_mc(&["check", file.to_str().unwrap()], tmp.path());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = stdout(&o);
+    // The 2 x 2 grid (the base gains are one of its points), each on the base campaign's
+    // 8 scenarios.
+    assert!(text.contains("# valid. 4 candidate(s), 0 skipped") && text.contains(" 32 simulations"), "{text}");
+    let resolved = tmp.path().join("resolved.yaml");
+    std::fs::write(&resolved, &text).unwrap();
+    let again = prox_mc(&["check", resolved.to_str().unwrap()], tmp.path());
+    assert_eq!(again.status.code(), Some(0), "{}", stderr(&again));
+    std::fs::remove_file(&resolved).unwrap();
+    let after: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(before, after, "check wrote a file");
+
+    let bad = GRID.replace("alpha: [0.6, 0.7]", "alpha: [0.6, 1.7]").replace("search: grid", "search: grid\nruns: 0");
+    std::fs::write(&file, format!("name: t\nbase: base.yaml\ncontroller: aft\n{bad}")).unwrap();
+    let o = prox_mc(&["check", file.to_str().unwrap()], tmp.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stdout(&o));
+    assert!(stderr(&o).contains("runs = 0: must be between 1 and"), "{}", stderr(&o));
+}
