@@ -51,6 +51,7 @@ sim:
   horizon_s: 40.0                     # [s]
   step_s: 0.001                       # [s] RK4 step (the AFT limit is 2.785 ms)
   final_window_s: 10.0                # [s] steady-state window at the end of the horizon
+  traces: {keep: failed, max_runs: 50}   # traces.parquet and fig_ensemble_*: the first 50 runs in which a controller failed, the band from 50 evenly spaced runs
 
 bands:                                # settling bands: the paper's AFT precision (Table 2)
   q_e: 5.0e-3

@@ -72,6 +72,9 @@ pub struct ChannelSpec {
 #[derive(Debug, Clone, PartialEq)]
 pub struct NavigationSpec {
     pub channels: Vec<(usize, ChannelSpec)>,
+    /// the run whose noise streams every run draws from (`navigation.noise_run`);
+    /// `None`: each run its own
+    pub noise_run: Option<u64>,
 }
 
 /// The three optional sections.
@@ -312,7 +315,7 @@ impl HardwareSpec {
                         bias: vec(&spec.bias, &path("bias")),
                     };
                 }
-                Navigation { channels, seed, run }
+                Navigation { channels, seed, run: n.noise_run.unwrap_or(run) }
             }),
         }
     }

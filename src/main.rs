@@ -122,6 +122,10 @@ enum Command {
         /// overwrite the files prox-mc writes in a non-empty output directory
         #[arg(long)]
         force: bool,
+        /// also write the run's drawn scenario as a fixed campaign file, scenario.yaml,
+        /// that `prox-mc sim` flies to the same bits
+        #[arg(long)]
+        as_yaml: bool,
     },
     /// Print the JSON Schema of the campaign format (for editors and validators;
     /// campaigns/campaign.schema.json ships it).
@@ -230,9 +234,16 @@ fn main() -> ExitCode {
             let (file, opts) = args.tune_options();
             done(cmd::tune::tune(&file, &opts), |d| (cmd::tune::report(d), d.outcome.best().is_some()))
         }
-        Command::Replay { file, run, runs, controller, seed, out, force } => {
-            let opts =
-                cmd::replay::ReplayOptions { run, runs, controller: controller.map(Into::into), seed, out, force };
+        Command::Replay { file, run, runs, controller, seed, out, force, as_yaml } => {
+            let opts = cmd::replay::ReplayOptions {
+                run,
+                runs,
+                controller: controller.map(Into::into),
+                seed,
+                out,
+                force,
+                as_yaml,
+            };
             done(cmd::replay::replay(&file, &opts), |o| (cmd::replay::report(o), true))
         }
         Command::Merge { dirs, out, force, hive, no_plots } => {

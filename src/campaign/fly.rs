@@ -183,7 +183,13 @@ pub fn fly_nominal(campaign: &Campaign, scenario: &Scenario) -> (Vec<RunRecord>,
 /// [`fly_run`] draws it and flown by the same code with a trace observer attached, so its
 /// rows are [`fly_run`]'s bit for bit (`prox-mc replay`).
 pub fn fly_replay(campaign: &Campaign, run: u64, specs: &[ControllerSpec]) -> (Vec<RunRow>, Trace) {
-    let mut trace = Trace::new(campaign.trace_every());
+    fly_replay_every(campaign, run, specs, campaign.trace_every())
+}
+
+/// [`fly_replay`] with a trace row every `every` steps (the ensemble traces of
+/// `sim.traces`).
+pub fn fly_replay_every(campaign: &Campaign, run: u64, specs: &[ControllerSpec], every: usize) -> (Vec<RunRow>, Trace) {
+    let mut trace = Trace::new(every);
     let rows = match campaign.spec.draw(campaign.seed, run) {
         Ok(scenario) => specs
             .iter()

@@ -21,6 +21,8 @@ pub struct Campaign {
     pub sim: SimOptions,
     /// [s] spacing of trace rows (a multiple of the step)
     pub trace_step_s: f64,
+    /// the ensemble traces a campaign keeps (`sim.traces`); `None`: none
+    pub traces: Option<TraceSpec>,
     /// CI gates
     pub thresholds: Vec<Threshold>,
     /// the parameter of `fig_success_vs_parameter` (a `p_*` column or a derived
@@ -54,4 +56,39 @@ impl Campaign {
 pub struct NoNominal {
     /// the parameters without a nominal value
     pub paths: Vec<String>,
+}
+
+/// Most runs `sim.traces.max_runs` may keep.
+pub const MAX_TRACED_RUNS: u64 = 1000;
+
+/// Which runs' traces a campaign keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Keep {
+    /// the runs in which some controller did not settle an error by the end of the
+    /// horizon, diverged, panicked or could not be drawn; the first `max_runs` of them
+    Failed,
+    /// the first `max_runs` runs
+    All,
+    /// `max_runs` runs evenly spaced over the run range
+    Sample,
+}
+
+impl Keep {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Failed => "failed",
+            Self::All => "all",
+            Self::Sample => "sample",
+        }
+    }
+}
+
+/// A validated `sim.traces` section.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceSpec {
+    pub keep: Keep,
+    /// most runs kept, and the size of the band's sample
+    pub max_runs: u64,
+    /// [s] spacing of the kept rows, a whole multiple of the RK4 step
+    pub step_s: f64,
 }

@@ -133,7 +133,10 @@ pub fn finish_campaign(
     }
     f.stage("figures")?;
     let t_figures = Instant::now();
-    let (drawn, sensitivity) = figures(campaign, &mut out, f.no_plots)?;
+    let (mut drawn, sensitivity) = figures(campaign, &mut out, f.no_plots)?;
+    if let Some(spec) = &campaign.traces {
+        drawn.extend(traces(campaign, spec, &writer.part_paths(), &runs, &mut out, f.no_plots)?);
+    }
     f.stage("report")?;
     let ran = super::ran(
         if f.merged_from.is_some() { "prox-mc merge" } else { "prox-mc run" },
@@ -160,7 +163,8 @@ pub fn finish_campaign(
             ("threads", rayon::current_num_threads().to_string()),
         ]
         .into_iter()
-        // a merge flies nothing: its own time is the wall time above
+        // a merge flies no campaign runs (only the kept traces): its own time is the
+        // wall time above
         .chain(f.runs_per_s.map(|_| ("flight wall time", format!("{:.2} s", f.wall_s))))
         .collect(),
         f.no_plots,
@@ -239,6 +243,46 @@ fn figures(campaign: &Campaign, out: &mut Outputs, no_plots: bool) -> Result<(Ve
     let drawn = crate::plots::campaign_figures(out.dir(), &f)?;
     out.figures(&drawn);
     Ok((drawn, sensitivity))
+}
+
+/// `sim.traces`: fly the kept runs and the band's sample again with a trace (each equal
+/// to its runs.parquet rows bit for bit), write traces.parquet and (unless `no_plots`)
+/// the ensemble figures.
+fn traces(
+    campaign: &Campaign,
+    spec: &crate::campaign::TraceSpec,
+    parts: &[std::path::PathBuf],
+    runs: &std::ops::Range<u64>,
+    out: &mut Outputs,
+    no_plots: bool,
+) -> Result<Vec<Drawn>, Error> {
+    let failed = crate::output::failed_runs(parts)?;
+    if failed.len() as u64 != runs.end - runs.start {
+        return Err(Error::Internal(format!(
+            "the parts hold {} runs, not the {} of {runs:?}",
+            failed.len(),
+            runs.end - runs.start
+        )));
+    }
+    let traced = crate::campaign::fly_traces(campaign, spec, runs, &failed);
+    out.frame("traces.parquet", crate::output::traces_frame(&traced))?;
+    if no_plots {
+        return Ok(Vec::new());
+    }
+    let b = &campaign.sim.bands;
+    let kinds: Vec<_> = campaign.controllers.iter().map(|c| c.kind()).collect();
+    let data = crate::plots::EnsembleData {
+        traced: &traced,
+        spec,
+        controllers: &kinds,
+        bands: [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s],
+        horizon_s: campaign.sim.horizon_s,
+        runs: runs.end - runs.start,
+        failed: failed.iter().filter(|f| f.iter().any(|x| *x)).count(),
+    };
+    let drawn = crate::plots::ensemble_figures(out.dir(), &data)?;
+    out.figures(&drawn);
+    Ok(drawn)
 }
 
 /// The process's peak resident set so far [KiB] (`VmHWM` of `/proc/self/status`; `None`

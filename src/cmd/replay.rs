@@ -35,7 +35,12 @@ pub struct ReplayOptions {
     pub seed: Option<u64>,
     pub out: Option<PathBuf>,
     pub force: bool,
+    /// also write scenario.yaml: the run's drawn scenario as a fixed campaign
+    pub as_yaml: bool,
 }
+
+/// The fixed campaign file `replay --as-yaml` writes.
+pub const SCENARIO_YAML: &str = "scenario.yaml";
 
 /// Validate, draw run `run`, fly it with `controller` (default: every listed controller)
 /// and write its runs.parquet, trace.parquet and `fig_separation` to `out` (default
@@ -44,6 +49,7 @@ pub struct ReplayOptions {
 pub fn replay(file: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome, Error> {
     let mut loaded = config::load_file(file)?;
     loaded.override_with(opts.runs, opts.seed)?;
+    let resolved = loaded.resolved.clone();
     let campaign = loaded.campaign;
     let run = opts.run;
     if run >= campaign.runs {
@@ -96,6 +102,25 @@ pub fn replay(file: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome, Error>
             )?;
             outputs.figures(&[drawn]);
         }
+    }
+    if opts.as_yaml {
+        let scenario = campaign.spec.draw(campaign.seed, run).map_err(|e| {
+            Error::refused(
+                "--as-yaml",
+                run,
+                format!("run {run}'s scenario could not be drawn ({e}): there is nothing to fix"),
+            )
+        })?;
+        let fixed = config::fixed_campaign(&resolved, &scenario, run);
+        let yaml = serde_saphyr::to_string(&fixed)
+            .map_err(|e| Error::Internal(format!("cannot write the fixed campaign: {e}")))?;
+        let header = format!(
+            "{}{run} of {} (seed {}), every drawn value fixed: `prox-mc sim` flies it to the bits of that run.\n",
+            crate::output::SCENARIO_YAML_HEADER,
+            file.display(),
+            campaign.seed
+        );
+        outputs.text(SCENARIO_YAML, &(header + &yaml))?;
     }
     let dir = outputs.finish()?;
     Ok(ReplayOutcome { campaign, run, rows, out_dir: dir.path().to_path_buf() })

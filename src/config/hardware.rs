@@ -128,7 +128,7 @@ impl Checker {
                 ));
             }
         }
-        NavigationSpec { channels }
+        NavigationSpec { channels, noise_run: raw.noise_run }
     }
 
     /// The three sections; actuators and navigation need the flight software that

@@ -9,13 +9,15 @@
 //! line, column and a source snippet for unknown keys and wrong types. (`serde_yaml` is
 //! archived by its author; `serde_yml` is deprecated and flagged by RUSTSEC-2025-0068.)
 
+mod fixed;
 mod hardware;
 pub mod raw;
 mod safety;
 pub mod schema;
+pub use fixed::fixed_campaign;
 pub mod tune;
 
-use crate::campaign::Campaign;
+use crate::campaign::{Campaign, TraceSpec};
 use crate::control::{AftGains, AftInitialEstimates, ControllerKind, ControllerSpec, PdHinfGains};
 use crate::dynamics::{DisturbanceModel, Inertia};
 use crate::gates::{Bound, Threshold};
@@ -70,8 +72,14 @@ impl CampaignFile {
     /// The hash of the resolved campaign (with its `runs` and `seed`) and the prox-mc
     /// version: 128 bits of FNV-1a over its JSON, as 32 hex digits. Resume and merge refuse
     /// results whose hash differs. (A change detector, not a cryptographic digest.)
+    ///
+    /// `sim.traces` is left out: it chooses which runs are flown again for their traces
+    /// after the campaign, and changes nothing that runs.parquet holds, so a campaign
+    /// resumed or merged with other trace settings is the same campaign.
     pub fn hash(&self) -> String {
-        let json = serde_json::to_string(&self.resolved).expect("JSON values serialise");
+        let mut resolved = self.resolved.clone();
+        resolved.sim.traces = None;
+        let json = serde_json::to_string(&resolved).expect("JSON values serialise");
         let text = format!("prox-mc {}\n{json}", env!("CARGO_PKG_VERSION"));
         let (a, b) = crate::sampling::fnv1a128(text.as_bytes());
         format!("{a:016x}{b:016x}")
@@ -301,7 +309,10 @@ impl Checker {
         }
     }
 
-    /// A scalar-last quaternion, normalised. Norms far from 1 are rejected as typos.
+    /// A scalar-last quaternion, normalised. Norms far from 1 are rejected as typos. A
+    /// quaternion already unit to within 4 ulp is kept as written, bit for bit: dividing
+    /// by a norm that rounds to 1 +- 1 ulp would move it by an ulp, and a drawn attitude
+    /// written back by `replay --as-yaml` must fly to the same bits.
     fn quaternion(&mut self, field: &str, v: [f64; 4]) -> Quaternion<f64> {
         let q = Quaternion::from(Vector4::from(v));
         let norm = q.norm();
@@ -309,7 +320,7 @@ impl Checker {
             self.fail(field, v, format!("a scalar-last quaternion [q1, q2, q3, s] with norm within 10% of 1 (it is normalised on load); norm is {norm}"));
             return Quaternion::identity();
         }
-        q / norm
+        if (norm - 1.0).abs() <= 4.0 * f64::EPSILON { q } else { q / norm }
     }
 
     fn attitude(&mut self, field: &str, raw: &RawAttitude) -> AttitudeSpec {
@@ -403,6 +414,46 @@ impl Checker {
             frequency_rad_s: self.scalar(&format!("{path}.frequency_rad_s"), freq),
             phase_rad: self.scalar(&format!("{path}.phase_rad"), phase),
         }
+    }
+
+    /// `sim.traces`: `max_runs` in 1..=MAX_TRACED_RUNS, `step_s` a whole multiple of the
+    /// step, and the rows it keeps (every controller of every kept run) within
+    /// `sim.max_trace_rows`, the same guard as `prox-mc sim`'s trace.
+    fn traces(&mut self, raw: &RawTraces, horizon: f64, step: f64, max_rows: u64, controllers: usize) -> TraceSpec {
+        use crate::campaign::{Keep, MAX_TRACED_RUNS};
+        if !(1..=MAX_TRACED_RUNS).contains(&raw.max_runs) {
+            self.fail("sim.traces.max_runs", raw.max_runs, format!("must be between 1 and {MAX_TRACED_RUNS}"));
+        }
+        let default = step * (0.1 / step).round().max(1.0);
+        let step_s = match raw.step_s {
+            Some(v) => self.positive("sim.traces.step_s", v),
+            None => default,
+        };
+        if step_s > 0.0 && step > 0.0 && step_s.is_finite() {
+            self.whole_steps(
+                "sim.traces.step_s",
+                step_s,
+                step_s / step,
+                format!("must be a whole multiple of sim.step_s = {step} s"),
+            );
+            let rows = ((horizon / step_s).floor() + 1.0) * raw.max_runs as f64 * controllers as f64;
+            if rows > max_rows as f64 {
+                self.fail(
+                    "sim.traces.step_s",
+                    step_s,
+                    format!(
+                        "keeps {rows} trace rows ({} runs x {controllers} controller(s)); the limit is sim.max_trace_rows = {max_rows}",
+                        raw.max_runs
+                    ),
+                );
+            }
+        }
+        let keep = match raw.keep {
+            RawKeep::Failed => Keep::Failed,
+            RawKeep::All => Keep::All,
+            RawKeep::Sample => Keep::Sample,
+        };
+        TraceSpec { keep, max_runs: raw.max_runs, step_s }
     }
 
     /// `ratio` (a duration over the step) is a whole number >= 1; else `field = shown` fails.
@@ -619,6 +670,7 @@ fn validate(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
         r_e_m: c.positive("bands.r_e_m", b.r_e_m),
         v_e_m_s: c.positive("bands.v_e_m_s", b.v_e_m_s),
     };
+    let traces = s.traces.as_ref().map(|t| c.traces(t, horizon, step, s.max_trace_rows, controllers.len()));
     let hardware = c.hardware(raw.flight_software.as_ref(), raw.actuators.as_ref(), raw.navigation.as_ref(), step);
     let safety = raw.safety.as_ref().map(|s| c.safety(s));
     if let Some(name) = &raw.success_parameter {
@@ -656,6 +708,7 @@ fn validate(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
                 controllers,
                 sim: SimOptions { horizon_s: horizon, step_s: step, final_window_s: window, bands, divergence },
                 trace_step_s: trace_step,
+                traces,
                 thresholds,
                 success_parameter: raw.success_parameter.clone(),
             },
@@ -663,6 +716,9 @@ fn validate(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
                 let mut resolved = raw.clone();
                 resolved.sim.step_s = Some(step);
                 resolved.sim.trace_step_s = Some(trace_step);
+                if let (Some(t), Some(spec)) = (&mut resolved.sim.traces, traces) {
+                    t.step_s = Some(spec.step_s);
+                }
                 resolved
             },
         }),

@@ -354,6 +354,41 @@ pub struct RawSim {
     /// sanity bounds on |r_e|, |v_e| and |w_e|: past one, a run is diverged
     #[serde(default)]
     pub divergence: RawDivergence,
+    /// ensemble traces of `prox-mc run`: the time histories of chosen runs
+    /// (traces.parquet) and the error bands over time (fig_ensemble_*); without it, none
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub traces: Option<RawTraces>,
+}
+
+/// Which runs of a campaign keep their time histories.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RawKeep {
+    /// the runs in which a controller did not settle an error, diverged or was not flown
+    Failed,
+    /// the first max_runs runs
+    All,
+    /// max_runs runs evenly spaced over the campaign
+    Sample,
+}
+
+/// `sim.traces`: which runs keep a decimated trace, how many, how finely.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawTraces {
+    /// failed, all or sample
+    pub keep: RawKeep,
+    /// most runs kept (1 to 1000); also the size of the evenly spaced sample the
+    /// figures' quantile band is computed from
+    #[serde(default = "default_traced_runs")]
+    pub max_runs: u64,
+    /// [s] spacing of the kept rows; a whole multiple of `sim.step_s`. Default 0.1 s
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step_s: Option<f64>,
+}
+
+fn default_traced_runs() -> u64 {
+    50
 }
 
 /// An optional number that, when the key is there, must be a number: `step_s: null` is
@@ -904,6 +939,10 @@ pub struct RawNavigation {
     /// [m/s] the chaser's own velocity v, chaser frame
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub chaser_velocity_m_s: Option<RawChannel>,
+    /// draw every run's noise from the streams of this run instead of its own: what
+    /// `prox-mc replay --as-yaml` writes, so that `sim` flies the replayed run's noise
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_run: Option<u64>,
 }
 
 impl RawNavigation {
@@ -916,6 +955,18 @@ impl RawNavigation {
             self.relative_rate_rad_s.as_ref(),
             self.chaser_rate_rad_s.as_ref(),
             self.chaser_velocity_m_s.as_ref(),
+        ]
+    }
+
+    /// [`RawNavigation::channels`], mutable.
+    pub(super) fn channels_mut(&mut self) -> [Option<&mut RawChannel>; 6] {
+        [
+            self.relative_position_m.as_mut(),
+            self.relative_velocity_m_s.as_mut(),
+            self.relative_attitude_deg.as_mut(),
+            self.relative_rate_rad_s.as_mut(),
+            self.chaser_rate_rad_s.as_mut(),
+            self.chaser_velocity_m_s.as_mut(),
         ]
     }
 }

@@ -55,6 +55,8 @@ fn tighten_campaign(s: &mut Value) {
         prop(s, "RawSim", key).merge(json!({"exclusiveMinimum": 0}));
     }
     prop(s, "RawSim", "max_trace_rows").merge(json!({"minimum": 1}));
+    prop(s, "RawTraces", "max_runs").merge(json!({"minimum": 1, "maximum": crate::campaign::MAX_TRACED_RUNS}));
+    prop(s, "RawTraces", "step_s").merge(json!({"exclusiveMinimum": 0}));
     for key in ["r_e_m", "v_e_m_s", "w_e_rad_s"] {
         prop(s, "RawDivergence", key).merge(json!({"exclusiveMinimum": 0}));
     }

@@ -38,8 +38,11 @@ pub enum OutputError {
     Corrupt { path: PathBuf, why: String },
 }
 
+/// How a scenario.yaml written by `prox-mc replay --as-yaml` starts (to its second line).
+pub const SCENARIO_YAML_HEADER: &str = "# yaml-language-server: $schema=campaign.schema.json\n# Run ";
+
 /// Every file name prox-mc writes into an output directory.
-pub const OUTPUT_FILES: [&str; 46] = [
+pub const OUTPUT_FILES: [&str; 56] = [
     "runs.parquet",
     "report.html",
     "sensitivity.parquet",
@@ -80,7 +83,17 @@ pub const OUTPUT_FILES: [&str; 46] = [
     "tune.parquet",
     "tune_runs.parquet",
     "best.yaml",
+    "scenario.yaml",
     "trace.parquet",
+    "traces.parquet",
+    "fig_ensemble_q_e.png",
+    "fig_ensemble_q_e.svg",
+    "fig_ensemble_w_e.png",
+    "fig_ensemble_w_e.svg",
+    "fig_ensemble_r_e.png",
+    "fig_ensemble_r_e.svg",
+    "fig_ensemble_v_e.png",
+    "fig_ensemble_v_e.svg",
     "summary.parquet",
     "paired.parquet",
     "manifest.json",
@@ -223,13 +236,19 @@ impl OutputDir {
     /// ([`OUTPUT_FILES`]) left by an earlier command under `--force`, so that the
     /// directory never mixes results (a stale junit.xml, say). Files prox-mc does not
     /// write are never touched; a `best.yaml` is removed only if it starts with the
-    /// header `prox-mc tune` writes.
+    /// header `prox-mc tune` writes, a `scenario.yaml` only if it starts with the header
+    /// `prox-mc replay --as-yaml` writes.
     pub fn remove_stale(&self, written: &[&str]) -> Result<(), OutputError> {
         for name in OUTPUT_FILES.iter().filter(|n| !written.contains(n)) {
             let path = self.path.join(name);
             // best.yaml is a common name: only one that `prox-mc tune` wrote is removed
             if *name == "best.yaml"
                 && !fs::read_to_string(&path).is_ok_and(|t| t.starts_with(super::tune::BEST_YAML_HEADER))
+            {
+                continue;
+            }
+            // so is scenario.yaml: only one that `prox-mc replay --as-yaml` wrote
+            if *name == "scenario.yaml" && !fs::read_to_string(&path).is_ok_and(|t| t.starts_with(SCENARIO_YAML_HEADER))
             {
                 continue;
             }

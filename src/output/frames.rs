@@ -85,6 +85,17 @@ pub const ESTIMATE_NAMES: [&str; N_ESTIMATES] = [
     "c2_hat",
 ];
 
+/// traces.parquet (`sim.traces`): trace.parquet's columns after a `run` column, the kept
+/// runs in run order, each run's rows as `prox-mc replay` writes them.
+pub fn traces_frame(traced: &[crate::campaign::TracedRun]) -> PolarsResult<DataFrame> {
+    let kept: Vec<&crate::campaign::TracedRun> = traced.iter().filter(|t| t.kept).collect();
+    let rows: Vec<TraceRow> = kept.iter().flat_map(|t| t.rows.iter().cloned()).collect();
+    let runs: Vec<u64> = kept.iter().flat_map(|t| std::iter::repeat_n(t.run, t.rows.len())).collect();
+    let mut df = trace_frame(&rows)?;
+    df.insert_column(0, Column::new("run".into(), runs))?;
+    Ok(df)
+}
+
 /// trace.parquet: `t_s`, `controller`, the 12 error components, `f_1..3` [N] and
 /// `tau_1..3` [N m] (chaser frame), the approach geometry (`separation_m`, `off_axis_deg`,
 /// `closing_speed_m_s`, `relative_speed_m_s`), `chi` and the AFT estimates (null for PD-H-infinity).

@@ -14,9 +14,12 @@ mod spool;
 pub mod tune;
 
 pub use columns::ParquetColumns;
-pub use dir::{HIVE_DIR, LOCK_FILE, OUTPUT_FILES, OutputDir, OutputError, sync_dir, write_durably};
-pub use frames::{ESTIMATE_NAMES, RunsLayout, runs_frame, trace_frame};
+pub use dir::{
+    HIVE_DIR, LOCK_FILE, OUTPUT_FILES, OutputDir, OutputError, SCENARIO_YAML_HEADER, sync_dir, write_durably,
+};
+pub use frames::{ESTIMATE_NAMES, RunsLayout, runs_frame, trace_frame, traces_frame};
 pub use parts::{
-    PARTS_PER_ROW_GROUP, Rejected, RunsWriter, first_run, read_rows, row_count, sha256_file, write_hive_part,
+    PARTS_PER_ROW_GROUP, Rejected, RunsWriter, failed_runs, first_run, read_rows, row_count, sha256_file,
+    write_hive_part,
 };
 pub use spool::Spool;

@@ -521,6 +521,41 @@ pub fn read_rows(path: &Path, offset: usize, len: usize) -> Result<DataFrame, Ou
         .map_err(|source| OutputError::Parquet { path: path.to_path_buf(), source })
 }
 
+/// For each run of the parts (in order), whether each controller failed in it (in row
+/// order, the campaign's controller order): a status other than `ok`, or an error whose
+/// settling time is null (not settled by the end of the horizon). One part is read at a
+/// time, six columns of it.
+pub fn failed_runs(parts: &[PathBuf]) -> Result<Vec<Vec<bool>>, OutputError> {
+    let settle: Vec<String> = crate::sim::ERROR_NAMES.iter().map(|e| format!("{e}_settle_s")).collect();
+    let mut names = vec!["run".to_string(), "status".to_string()];
+    names.extend(settle.iter().cloned());
+    let mut out: Vec<Vec<bool>> = Vec::new();
+    let mut last: Option<u64> = None;
+    for path in parts {
+        let bad = |source| OutputError::Parquet { path: path.clone(), source };
+        let file = fs::File::open(path).map_err(|source| OutputError::Io { path: path.clone(), source })?;
+        let df = ParquetReader::new(file).with_columns(Some(names.clone())).finish().map_err(bad)?;
+        let run = df.column("run").and_then(|c| c.u64().cloned()).map_err(bad)?;
+        let status = df.column("status").and_then(|c| c.str().cloned()).map_err(bad)?;
+        let settled: Vec<Float64Chunked> = settle
+            .iter()
+            .map(|n| df.column(n).and_then(|c| c.f64().cloned()))
+            .collect::<Result<_, _>>()
+            .map_err(bad)?;
+        for i in 0..df.height() {
+            let failed = status.get(i) != Some("ok") || settled.iter().any(|s| s.get(i).is_none());
+            let r = run.get(i);
+            if r != last {
+                out.push(vec![failed]);
+                last = r;
+            } else {
+                out.last_mut().expect("a run was pushed").push(failed);
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// The `run` of a frame's first row (`None` for an empty frame).
 pub fn first_run(df: &DataFrame) -> Option<u64> {
     df.column("run").ok()?.u64().ok()?.iter().next()?

@@ -1,7 +1,7 @@
 //! Figures (PNG and SVG) with plotters: the `prox-mc sim` counterparts of the paper's
 //! Figs. 3-10 (`sim`), the distributions and sensitivities of a campaign (`campaign`),
 //! a campaign's settled fractions against one parameter (`success`), the objective and
-//! Pareto front of a gain search (`tune`).
+//! Pareto front of a gain search (`tune`), the ensemble traces of a campaign (`ensemble`).
 //!
 //! Text is drawn with ab_glyph from the DejaVu Sans font embedded by the `dejavu` crate
 //! (registered once as "sans-serif"), so no system font library is needed and figures
@@ -11,6 +11,7 @@
 
 mod campaign;
 mod draw;
+mod ensemble;
 mod safety;
 mod sim;
 mod success;
@@ -18,6 +19,7 @@ mod tune;
 
 pub use campaign::{CAMPAIGN_FIGURES, CampaignFigures, MAX_POINTS, campaign_figures};
 pub use draw::{AFT_COLOUR, Drawn, FIGURE_PX, PD_COLOUR, colour};
+pub use ensemble::{ENSEMBLE_FIGURES, EnsembleData, ensemble_figures};
 pub use safety::{CLOSEST_FIGURE, SEPARATION_FIGURE, separation_figure};
 pub use sim::{SIM_FIGURES, sim_figures};
 pub use success::{
@@ -36,7 +38,7 @@ mod tests {
     /// `--force` clears every figure an earlier command drew: each one is an output name.
     #[test]
     fn every_figure_is_a_known_output_file() {
-        for stem in SIM_FIGURES.iter().chain(&CAMPAIGN_FIGURES).chain(&TUNE_FIGURES) {
+        for stem in SIM_FIGURES.iter().chain(&CAMPAIGN_FIGURES).chain(&TUNE_FIGURES).chain(&ENSEMBLE_FIGURES) {
             for ext in ["png", "svg"] {
                 let name = format!("{stem}.{ext}");
                 assert!(crate::output::OUTPUT_FILES.contains(&name.as_str()), "{name}");

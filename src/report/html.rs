@@ -164,7 +164,8 @@ impl Page {
 pub const REPORT: &str = "report.html";
 
 /// Markdown pipe tables to HTML tables (the row after the header is the rule); other
-/// non-empty lines to paragraphs. Cells are escaped; `PASS`/`FAIL` cells are coloured.
+/// non-empty lines to paragraphs, a line's continuations (indented by two spaces, as
+/// `report::sim_table` wraps) joined to it. Cells are escaped; `PASS`/`FAIL` cells are coloured.
 pub fn markdown(md: &str) -> String {
     let mut out = String::new();
     let mut lines = md.lines().peekable();
@@ -190,7 +191,13 @@ pub fn markdown(md: &str) -> String {
             }
             out.push_str("</table></div>\n");
         } else if !line.trim().is_empty() {
-            let _ = writeln!(out, "<p>{}</p>", escape(line));
+            // a wrapped line's continuations (indented two spaces) join its paragraph
+            let mut text = line.trim_end().to_string();
+            while let Some(more) = lines.next_if(|l| l.starts_with("  ") && !l.trim_start().starts_with('|')) {
+                text.push(' ');
+                text.push_str(more.trim());
+            }
+            let _ = writeln!(out, "<p>{}</p>", escape(&text));
         }
     }
     out
@@ -348,6 +355,12 @@ mod tests {
         assert_eq!(number(0.00123456789), "0.00123457");
         assert_eq!(number(1.5e-7), "1.50000e-7");
         assert_eq!(number(f64::INFINITY), "inf");
+    }
+
+    #[test]
+    fn wrapped_lines_join_their_paragraph() {
+        let html = markdown("first part;\n  second part\nnext\n");
+        assert_eq!(html, "<p>first part; second part</p>\n<p>next</p>\n");
     }
 
     /// Every column of a report table has one number form (issue 17: the paired table

@@ -113,7 +113,16 @@ fn run_draws_every_campaign_figure_and_a_self_contained_report() {
     assert_svg(&f.out.join("fig_paired_peak.svg"), &["AFT r_e steady peak [m]"]);
     assert_svg(&f.out.join("fig_sensitivity.svg"), &["Spearman", "target_rate_norm_rad_s", "q settle"]);
     assert_svg(&f.out.join("fig_sensitivity_top.svg"), &["rho AFT"]);
-    let html = assert_report(&f.out, &CAMPAIGN_FIGURES, &["prox-mc run", "rob.yaml", "<th>seed</th><td>1</td>"]);
+    // robustness.yaml keeps ensemble traces: their figures follow the campaign's
+    let stems: Vec<&str> = CAMPAIGN_FIGURES.iter().chain(&prox_mc::plots::ENSEMBLE_FIGURES).copied().collect();
+    for stem in prox_mc::plots::ENSEMBLE_FIGURES {
+        assert_png(&f.out.join(format!("{stem}.png")));
+    }
+    assert_svg(
+        &f.out.join("fig_ensemble_r_e.svg"),
+        &["max_i |r_e_i| [m]", "p05-p95 band", "median (p50)", "deterministic sample", "settling band"],
+    );
+    let html = assert_report(&f.out, &stems, &["prox-mc run", "rob.yaml", "<th>seed</th><td>1</td>"]);
     assert!(html.contains("Threshold verdicts") && html.contains("Paired comparison") && html.contains("Sensitivity"));
 
     let manifest: serde_json::Value = serde_json::from_str(&read(&f.out.join("manifest.json"))).unwrap();
@@ -451,7 +460,8 @@ fn success_vs_parameter_bins_match_a_recomputation_from_runs_parquet() {
     assert_png(&f.out.join(format!("{SUCCESS_FIGURE}.png")));
     let title = format!("Settled fraction against {}: {m} drawn runs in 10 equal-count bins", p.label());
     assert_svg(&f.out.join(format!("{SUCCESS_FIGURE}.svg")), &[&title, "fraction q_e settled", "AFT", "PD-H∞"]);
-    let html = assert_report(&f.out, &CAMPAIGN_FIGURES, &[]);
+    let stems: Vec<&str> = CAMPAIGN_FIGURES.iter().chain(&prox_mc::plots::ENSEMBLE_FIGURES).copied().collect();
+    let html = assert_report(&f.out, &stems, &[]);
     let at = html.find(&format!("<figure id=\"{SUCCESS_FIGURE}\">")).expect("the figure is in the report");
     let caption = html[at..].split("<figcaption>").nth(1).unwrap().split("</figcaption>").next().unwrap();
     assert!(caption.contains(&format!("<b>{SUCCESS_FIGURE}</b>")), "{caption}");

@@ -12,4 +12,5 @@ mod lanes;
 mod layers;
 mod physics;
 mod safety;
+mod traces;
 mod tune;

@@ -31,6 +31,14 @@ def prox(*args, ok=(0,)):
 prox("sim", "campaigns/paper_case1.yaml", "--out", f"{work}/sim", "--no-plots")
 prox("run", "campaigns/ci_smoke.yaml", "--out", f"{work}/run", "--no-plots", "--quiet", ok=(0, 1))
 runs_path, summary_path = f"{work}/run/runs.parquet", f"{work}/run/summary.parquet"
+# ensemble traces (sim.traces): ci_smoke with a 2 s horizon, keeping every run's trace
+traced = open(os.path.join(repo, "campaigns/ci_smoke.yaml")).read().replace("horizon_s: 40.0", "horizon_s: 2.0")
+traced = traced.replace("final_window_s: 10.0", "final_window_s: 1.0").replace("\nsim:\n", "\nsim:\n  traces: {keep: all}\n", 1)
+open(f"{work}/traced.yaml", "w").write(traced)
+prox("run", f"{work}/traced.yaml", "--out", f"{work}/traced", "--no-plots", "--quiet", ok=(0, 1))
+traces = pq.read_table(f"{work}/traced/traces.parquet", filters=[("controller", "=", "pd_hinf")])
+assert traces.num_rows > 0 and set(traces.column("controller").to_pylist()) == {"pd_hinf"}
+assert traces.group_by("run").aggregate([("t_s", "count")]).num_rows == 8
 
 # 1. a filter pushed into the read, and a compute filter, on a string column
 aft = pq.read_table(runs_path, filters=[("controller", "=", "aft")])
@@ -59,11 +67,12 @@ expect_units = {
     "runs": {"force_peak_n": "N", "w_e_steady_peak": "rad/s", "r_e_steady_peak": "m", "q_e_settle_s": "s",
              "p_chaser_mass_kg": "kg", "p_chaser_inertia_kgm2_11": "kg m^2", "min_separation_m": "m"},
     "trace": {"f_1": "N", "tau_2": "N m", "w_e_1": "rad/s", "r_e_3": "m", "q_e_1": "-", "m_hat": "kg"},
+    "traces": {"run": "-", "t_s": "s", "r_e_1": "m", "separation_m": "m"},
     "summary": {"count": "-", "settled_fraction": "-"},
     "paired": {"n_compared": "-"},
 }
 files = {"runs": runs_path, "trace": f"{work}/sim/trace.parquet", "summary": summary_path,
-         "paired": f"{work}/run/paired.parquet"}
+         "paired": f"{work}/run/paired.parquet", "traces": f"{work}/traced/traces.parquet"}
 for kind, path in files.items():
     schema = pq.read_schema(path)
     for field in schema:
@@ -89,4 +98,4 @@ else:
     assert (df[df["controller"] == "aft"]["run"].count()) == n_aft
 
 print(f"pyarrow {pa.__version__}: filters, compute filter, join, group_by and field metadata all work on "
-      f"runs, summary, paired and trace.parquet")
+      f"runs, summary, paired, trace and traces.parquet")
