@@ -38,6 +38,9 @@ pub mod sim;
 // 3. Engine: work lists over rayon and statistics; rows leave through closures.
 /// The validated campaign, chunks and shards, and the parallel flight of its runs.
 pub mod campaign;
+/// Distribution-free confidence bounds: order-statistic quantile intervals,
+/// Clopper-Pearson, Wilks' rule (issue 18).
+pub mod confidence;
 /// CI gates: thresholds on summary statistics and their verdicts.
 pub mod gates;
 /// Spearman rank correlations of the sampled parameters with the key metrics.

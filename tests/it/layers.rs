@@ -15,7 +15,7 @@ use std::path::Path;
 const LAYERS: [(&str, &[&str]); 5] = [
     ("physics and control", &["lanes", "transcendental", "dynamics", "integrate", "control", "metrics"]),
     ("flight", &["sampling", "hardware", "safety", "scenario", "sim"]),
-    ("engine", &["summary", "gates", "sensitivity", "campaign", "tune"]),
+    ("engine", &["summary", "confidence", "gates", "sensitivity", "campaign", "tune"]),
     ("edges", &["config", "output", "plots", "report"]),
     ("commands", &["cmd"]),
 ];
