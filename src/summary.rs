@@ -40,7 +40,7 @@ use polars::prelude::*;
 
 /// The statistics of summary.parquet, in column order after `controller` and `metric`:
 /// what a gate or an objective can name.
-pub const STAT_NAMES: [&str; 17] = [
+pub const STAT_NAMES: [&str; 29] = [
     "count",
     "ok_count",
     "settled_fraction",
@@ -58,6 +58,18 @@ pub const STAT_NAMES: [&str; 17] = [
     "clear_fraction",
     "clear_lo95",
     "clear_hi95",
+    "p05_lo95",
+    "p05_hi95",
+    "p50_lo95",
+    "p50_hi95",
+    "p90_lo95",
+    "p90_hi95",
+    "p95_lo95",
+    "p95_hi95",
+    "p99_lo95",
+    "p99_hi95",
+    "settled_cp_lo95",
+    "settled_cp_hi95",
 ];
 
 /// Statistics computed over the existing values only, which a failed run does not reach.
@@ -126,6 +138,9 @@ const QUANTILES: [(&str, f64); 5] = [("p05", 0.05), ("p50", 0.50), ("p90", 0.90)
 
 /// The quantiles of paired.parquet's differences.
 const DIFF_QUANTILES: [f64; 2] = [0.5, 0.95];
+
+/// alpha of the two-sided 95% intervals.
+const ALPHA95: f64 = 0.05;
 
 /// z of the two-sided 95% Wilson interval.
 const Z95: f64 = 1.959_963_984_540_054;
@@ -266,6 +281,21 @@ pub fn statistics<E: From<PolarsError>>(controllers: &[&str], scan: &mut Scan<E>
         }
         cols.push(Column::new("max".into(), f(&|a| (a.n_sel > 0).then_some(a.max))));
         fraction(&mut cols, "clear", is_violation_metric, &|k| zero_count[k]);
+        for (k, (name, _)) in QUANTILES.iter().enumerate() {
+            for (end, suffix) in [(0, "lo95"), (1, "hi95")] {
+                let v = f(&|a| a.interval(k).map(|i| [i.0, i.1][end]));
+                cols.push(Column::new(format!("{name}_{suffix}").into(), v));
+            }
+        }
+        // The Clopper-Pearson interval of the settled fraction, beside Wilson's.
+        let cp: Vec<Option<(f64, f64)>> = (0..rows)
+            .map(|k| {
+                (is_settle_metric(&METRIC_NAMES[k % N_METRICS]) && acc[k].n_sel > 0)
+                    .then(|| crate::confidence::clopper_pearson(acc[k].n_mom, acc[k].n_sel, ALPHA95))
+            })
+            .collect();
+        cols.push(Column::new("settled_cp_lo95".into(), cp.iter().map(|c| c.map(|c| c.0)).collect::<Vec<_>>()));
+        cols.push(Column::new("settled_cp_hi95".into(), cp.iter().map(|c| c.map(|c| c.1)).collect::<Vec<_>>()));
         debug_assert!(cols.iter().skip(2).map(|c| c.name().as_str()).eq(STAT_NAMES));
         let summary = DataFrame::new(rows, cols)?;
 
@@ -406,6 +436,9 @@ struct Accumulator {
     ss: f64,
     /// per planned quantile: (interpolation fraction, selection of h's floor, of its ceiling)
     quantiles: Vec<(f64, usize, Option<usize>)>,
+    /// per planned quantile: the selections of the order statistics that bound it (95%,
+    /// two-sided, `confidence::quantile_interval`); `None`: that end is infinite
+    intervals: Vec<(Option<usize>, Option<usize>)>,
     selects: Vec<Select>,
 }
 
@@ -419,6 +452,7 @@ impl Default for Accumulator {
             min_mom: f64::INFINITY,
             ss: 0.0,
             quantiles: Vec::new(),
+            intervals: Vec::new(),
             selects: Vec::new(),
         }
     }
@@ -459,6 +493,7 @@ impl Accumulator {
     /// `n_sel` is known; each distinct rank is selected once.
     fn plan(&mut self, ps: &[f64]) {
         self.quantiles.clear();
+        self.intervals.clear();
         self.selects.clear();
         if self.n_sel == 0 {
             return;
@@ -476,7 +511,21 @@ impl Accumulator {
             let lo = slot(i as u64, &mut self.selects);
             let hi = (frac != 0.0 && (i as u64) + 1 < self.n_sel).then(|| slot(i as u64 + 1, &mut self.selects));
             self.quantiles.push((frac, lo, hi));
+            let (l, u) = crate::confidence::quantile_interval(self.n_sel, p, ALPHA95);
+            let l = l.map(|r| slot(r - 1, &mut self.selects));
+            let u = u.map(|r| slot(r - 1, &mut self.selects));
+            self.intervals.push((l, u));
         }
+    }
+
+    /// The 95% interval of the `k`-th planned quantile: exact order statistics, -inf or
+    /// +inf at an end that no order statistic reaches with n_sel values.
+    fn interval(&self, k: usize) -> Option<(f64, f64)> {
+        let &(l, u) = self.intervals.get(k)?;
+        Some((
+            l.map_or(f64::NEG_INFINITY, |s| self.selects[s].value()),
+            u.map_or(f64::INFINITY, |s| self.selects[s].value()),
+        ))
     }
 
     fn observe(&mut self, key: u64) {

@@ -134,6 +134,17 @@ pub fn describe(name: &str) -> (&'static str, String) {
         "settled_lo95" | "settled_hi95" | "clear_lo95" | "clear_hi95" => {
             ("-", "Wilson 95% score interval bound".into())
         }
+        "settled_cp_lo95" | "settled_cp_hi95" => {
+            ("-", "Clopper-Pearson exact 95% interval bound of settled_fraction".into())
+        }
+        "p05_lo95" | "p05_hi95" | "p50_lo95" | "p50_hi95" | "p90_lo95" | "p90_hi95" | "p95_lo95" | "p95_hi95"
+        | "p99_lo95" | "p99_hi95" => (
+            "",
+            format!(
+                "bound of the exact distribution-free 95% interval of {} (an order statistic; +-inf when none reaches 95%), in the metric's unit",
+                &name[..3]
+            ),
+        ),
         "aft_better_fraction" => ("-", "fraction of n_compared runs where the AFT value is better".into()),
         "mean" | "std" | "min" | "max" | "p05" | "p50" | "p90" | "p95" | "p99" => {
             ("", format!("{name} of the row's metric, in its unit (column unit)"))

@@ -108,7 +108,57 @@ fn wilson(k: usize, n: usize) -> (f64, f64) {
 /// The statistics of one (controller, metric), in the order of [`STAT_NAMES`], from the
 /// metric's values and the statuses of that controller's rows, by the rules of the
 /// `summary` module doc.
-fn expected_stats(values: &[Option<f64>], status: &[&str], settle: bool, violation: bool) -> [Option<f64>; 17] {
+/// `P(B <= k)` for `B ~ Binomial(n, p)`, by summing the mass term by term (the recurrence
+/// `P(j + 1) = P(j) (n - j) p / ((j + 1) (1 - p))` from `P(0) = (1 - p)^n`, in log space):
+/// not the incomplete beta function `confidence` uses.
+fn binom_cdf_by_sum(k: usize, n: usize, p: f64) -> f64 {
+    let (lp, lq) = (p.ln(), (1.0 - p).ln());
+    let mut ln_pmf = n as f64 * lq;
+    let mut sum = ln_pmf.exp();
+    for j in 0..k.min(n) {
+        ln_pmf += ((n - j) as f64).ln() - ((j + 1) as f64).ln() + lp - lq;
+        sum += ln_pmf.exp();
+    }
+    sum.min(1.0)
+}
+
+/// The equal-tailed 95% order-statistic interval of the `p` quantile of sorted `q`, by
+/// scanning every rank against the summed binomial mass: the largest `X_(l)` with
+/// `P(B <= l - 1) <= 0.025` and the smallest `X_(u)` with `P(B <= u - 1) >= 0.975`; -inf
+/// and +inf where no rank qualifies.
+fn order_interval(q: &[f64], p: f64) -> (Option<f64>, Option<f64>) {
+    let n = q.len();
+    if n == 0 {
+        return (None, None);
+    }
+    let mut lo = f64::NEG_INFINITY;
+    for l in 1..=n {
+        if binom_cdf_by_sum(l - 1, n, p) <= 0.025 {
+            lo = q[l - 1];
+        } else {
+            break;
+        }
+    }
+    let hi = (1..=n).find(|&u| binom_cdf_by_sum(u - 1, n, p) >= 0.975).map_or(f64::INFINITY, |u| q[u - 1]);
+    (Some(lo), Some(hi))
+}
+
+/// The Clopper-Pearson 95% interval of `k` of `n`, by bisection on the summed mass.
+fn clopper_pearson_by_sum(k: usize, n: usize) -> (f64, f64) {
+    let bisect = |f: &dyn Fn(f64) -> bool| {
+        let (mut a, mut b) = (0.0f64, 1.0f64);
+        for _ in 0..100 {
+            let m = 0.5 * (a + b);
+            if f(m) { b = m } else { a = m }
+        }
+        0.5 * (a + b)
+    };
+    let lo = if k == 0 { 0.0 } else { bisect(&|p| 1.0 - binom_cdf_by_sum(k - 1, n, p) > 0.025) };
+    let hi = if k == n { 1.0 } else { bisect(&|p| binom_cdf_by_sum(k, n, p) < 0.025) };
+    (lo, hi)
+}
+
+fn expected_stats(values: &[Option<f64>], status: &[&str], settle: bool, violation: bool) -> [Option<f64>; 29] {
     let count = values.len();
     let ok_count = status.iter().filter(|s| **s == "ok").count();
     let (over, quantiled, fraction): (Vec<f64>, Vec<f64>, Option<(usize, usize)>) = if settle {
@@ -166,6 +216,18 @@ fn expected_stats(values: &[Option<f64>], status: &[&str], settle: bool, violati
         cf,
         clo,
         chi,
+        order_interval(&q, 0.05).0,
+        order_interval(&q, 0.05).1,
+        order_interval(&q, 0.50).0,
+        order_interval(&q, 0.50).1,
+        order_interval(&q, 0.90).0,
+        order_interval(&q, 0.90).1,
+        order_interval(&q, 0.95).0,
+        order_interval(&q, 0.95).1,
+        order_interval(&q, 0.99).0,
+        order_interval(&q, 0.99).1,
+        fraction.map(|(k, n)| clopper_pearson_by_sum(k, n).0),
+        fraction.map(|(k, n)| clopper_pearson_by_sum(k, n).1),
     ]
 }
 
