@@ -451,7 +451,9 @@ pub struct RawThreshold {
     /// a runs.parquet metric column, e.g. `q_e_settle_s`, `r_e_steady_peak`, `force_peak_n`
     pub metric: String,
     /// a summary.parquet statistic: count, ok_count, settled_fraction, settled_lo95,
-    /// settled_hi95, mean, std, min, p05, p50, p90, p95, p99, max
+    /// settled_hi95, mean, std, min, p05, p50, p90, p95, p99, max, clear_fraction,
+    /// clear_lo95, clear_hi95, a quantile's 95% interval bound (p05_lo95 ... p99_hi95), or
+    /// settled_cp_lo95, settled_cp_hi95
     pub stat: String,
     /// the statistic must be at most this (give max or min)
     #[serde(default, skip_serializing_if = "Option::is_none")]
