@@ -19,6 +19,11 @@
 //! (g = 7, nine coefficients, relative error below 1e-15 on the positive reals): the
 //! algorithm of Press et al., *Numerical Recipes*, 3rd ed., section 6.4, written here.
 
+/// Most runs a campaign may ask for (`config` refuses more); the searches for a number
+/// of runs ([`BinomialGate::fewest_runs_to_pass`], [`BinomialGate::runs_to_decide`]) stop
+/// here.
+pub const MAX_RUNS: u64 = 1_000_000_000;
+
 /// `ln Gamma(x)` for `x > 0` (Lanczos, g = 7, n = 9).
 pub fn ln_gamma(x: f64) -> f64 {
     const G: f64 = 7.0;
@@ -119,7 +124,7 @@ pub fn binom_cdf(k: u64, n: u64, p: f64) -> f64 {
 
 /// The smallest `k` in `0..=n` with `f(k)` true, for `f` monotone (false then true);
 /// `None` when `f(n)` is false.
-fn first_true(n: u64, f: impl Fn(u64) -> bool) -> Option<u64> {
+pub fn first_true(n: u64, f: impl Fn(u64) -> bool) -> Option<u64> {
     if !f(n) {
         return None;
     }
@@ -191,6 +196,161 @@ pub fn wilks_runs(p: f64, confidence: f64) -> u64 {
     let n = ((1.0 - confidence).ln() / p.ln()).ceil() as u64;
     // guard the rounding of the logarithms on both sides
     (n.saturating_sub(1)..=n + 1).find(|&m| 1.0 - p.powi(m as i32) >= confidence).unwrap_or(n)
+}
+
+/// What a gate with a confidence level concludes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Decision {
+    /// the requirement holds, with the confidence
+    Pass,
+    /// the requirement is broken, with the confidence
+    Fail,
+    /// neither can be said yet
+    Undecided,
+}
+
+/// How the runs are looked at, which fixes the test a confidence gate uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// One look at a fixed number of runs: the exact one-sided binomial test, equal to
+    /// comparing the order-statistic bound (or the one-sided Clopper-Pearson bound) with
+    /// the limit.
+    Exact,
+    /// Looks after every chunk, as many as it takes (`runs.until: decided`): the
+    /// beta-binomial mixture confidence sequence, valid at every look at once.
+    Sequential,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Exact => "exact binomial (order statistics / Clopper-Pearson)",
+            Self::Sequential => "beta-binomial confidence sequence",
+        }
+    }
+}
+
+/// The binomial model of a confidence gate: each run is a *hit* or not (a value at or
+/// below a `max` limit, a settled error, ...), hits are independent with an unknown
+/// probability `q`, and the requirement is `q >= p0`. Every confidence gate of `gates`
+/// becomes one of these.
+///
+/// - [`Method::Exact`]: pass when `P(B >= hits) <= alpha` for `B ~ Binomial(n, p0)` (the
+///   one-sided exact test of `q <= p0`; for a quantile gate this is "the order-statistic
+///   upper bound is at or below the limit"), fail when `P(B <= hits) <= alpha`. Each wrong
+///   verdict has probability at most `alpha` at one look.
+/// - [`Method::Sequential`]: Robbins' beta-binomial mixture. For a Beta(a, b) prior,
+///   `M_n(p) = B(a + hits, b + n - hits) / B(a, b) / (p^hits (1 - p)^(n - hits))` is a
+///   nonnegative martingale with mean 1 when `q = p`, so by Ville's inequality
+///   `P(exists n: M_n(q) >= 1 / alpha) <= alpha`, and `{p : M_n(p) < 1 / alpha}` is a
+///   confidence sequence: it holds `q` at every `n` at once with probability `1 - alpha`
+///   (Robbins 1970, "Statistical methods related to the law of the iterated logarithm",
+///   Ann. Math. Stat. 41; Howard, Ramdas, McAuliffe and Sekhon 2021, "Time-uniform,
+///   nonparametric, nonasymptotic confidence sequences", Ann. Stat. 49, section 3). The
+///   gate passes when `p0` is outside the sequence below the observed rate, and fails
+///   when it is outside above it; so looking after every chunk and stopping when every
+///   gate is decided cannot raise the rate of a wrong verdict above `alpha`. The prior is
+///   fixed before any run: mean `p0` with one pseudo-observation on the rarer side
+///   (`a = p0 / (1 - p0), b = 1` for `p0 >= 1/2`, mirrored below), which puts its mass
+///   near the boundary that matters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BinomialGate {
+    /// the hit probability the requirement needs, in (0, 1)
+    pub p0: f64,
+    /// 1 - the confidence level
+    pub alpha: f64,
+    pub method: Method,
+}
+
+/// `ln B(a, b)`.
+fn ln_beta(a: f64, b: f64) -> f64 {
+    ln_gamma(a) + ln_gamma(b) - ln_gamma(a + b)
+}
+
+impl BinomialGate {
+    /// The prior of the mixture: mean `p0`, one pseudo-observation on the rarer side.
+    fn prior(&self) -> (f64, f64) {
+        if self.p0 >= 0.5 { (self.p0 / (1.0 - self.p0), 1.0) } else { (1.0, (1.0 - self.p0) / self.p0) }
+    }
+
+    /// `ln M_n(p0)`, the log of the mixture martingale at the boundary.
+    pub fn ln_mixture(&self, n: u64, hits: u64) -> f64 {
+        let (a, b) = self.prior();
+        let (s, f) = (hits as f64, (n - hits) as f64);
+        let ln_lik = |x: f64, p: f64| if x == 0.0 { 0.0 } else { x * p.ln() };
+        ln_beta(a + s, b + f) - ln_beta(a, b) - ln_lik(s, self.p0) - ln_lik(f, 1.0 - self.p0)
+    }
+
+    /// The verdict from `hits` of `n` runs.
+    pub fn decide(&self, n: u64, hits: u64) -> Decision {
+        if n == 0 {
+            return Decision::Undecided;
+        }
+        match self.method {
+            Method::Exact => {
+                let upper_tail = if hits == 0 { 1.0 } else { 1.0 - binom_cdf(hits - 1, n, self.p0) };
+                if upper_tail <= self.alpha {
+                    Decision::Pass
+                } else if binom_cdf(hits, n, self.p0) <= self.alpha {
+                    Decision::Fail
+                } else {
+                    Decision::Undecided
+                }
+            }
+            Method::Sequential => {
+                if self.ln_mixture(n, hits) < -self.alpha.ln() {
+                    Decision::Undecided
+                } else if hits as f64 > self.p0 * n as f64 {
+                    Decision::Pass
+                } else {
+                    Decision::Fail
+                }
+            }
+        }
+    }
+
+    /// The fewest runs with which the gate can pass: all of them hits. For
+    /// [`Method::Exact`] this is Wilks' number (59 for 95% of runs at 95%, 299 for 99%).
+    /// `None` beyond `limit` runs.
+    pub fn fewest_runs_to_pass(&self, limit: u64) -> Option<u64> {
+        match self.method {
+            Method::Exact => Some(wilks_runs(self.p0, 1.0 - self.alpha)).filter(|&n| n <= limit),
+            Method::Sequential => first_n(limit, |n| self.decide(n, n) == Decision::Pass),
+        }
+    }
+
+    /// The runs that would decide the gate if the rate of hits seen in `hits` of `n`
+    /// held: the smallest `m >= n` whose `round(m hits / n)` hits decide it. `None` when
+    /// no number up to `limit` does (a rate at the boundary never decides).
+    pub fn runs_to_decide(&self, n: u64, hits: u64, limit: u64) -> Option<u64> {
+        if n == 0 {
+            return None;
+        }
+        let rate = hits as f64 / n as f64;
+        let decided = |m: u64| self.decide(m, ((rate * m as f64).round() as u64).min(m)) != Decision::Undecided;
+        if decided(n) {
+            return Some(n);
+        }
+        first_n(limit, |m| m >= n && decided(m))
+    }
+}
+
+/// The smallest `m` in `1..=limit` with `f(m)`, for `f` false then true from some point
+/// on (found by doubling, then bisection); `None` when `f(limit)` is false.
+fn first_n(limit: u64, f: impl Fn(u64) -> bool) -> Option<u64> {
+    // f(lo) is false (or lo = 0), f(hi) is true
+    let (mut lo, mut hi) = (0u64, 1u64.min(limit));
+    while !f(hi) {
+        if hi >= limit {
+            return None;
+        }
+        (lo, hi) = (hi, hi.saturating_mul(2).min(limit));
+    }
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if f(mid) { hi = mid } else { lo = mid }
+    }
+    Some(hi)
 }
 
 #[cfg(test)]
@@ -333,6 +493,140 @@ mod tests {
             }
             let cov = hit as f64 / reps as f64;
             assert!(cov >= 0.95 - se3, "n {n} p {p}: coverage {cov}");
+        }
+    }
+
+    /// Oracle: the exact test's verdict is the order-statistic bound compared with the
+    /// limit: pass exactly when the hits reach the upper bound's rank (so `X_(k) <= max`),
+    /// fail exactly when they fall below the lower bound's rank.
+    #[test]
+    fn the_exact_verdict_is_the_order_statistic_bound() {
+        for n in [1u64, 10, 59, 60, 100, 299, 300, 1000] {
+            for p0 in [0.05, 0.5, 0.85, 0.95, 0.99] {
+                let g = BinomialGate { p0, alpha: 0.05, method: Method::Exact };
+                let (lo, up) = (lower_rank(n, p0, 0.95), upper_rank(n, p0, 0.95));
+                for hits in 0..=n {
+                    let want = if up.is_some_and(|k| hits >= k) {
+                        Decision::Pass
+                    } else if lo.is_some_and(|k| hits < k) {
+                        Decision::Fail
+                    } else {
+                        Decision::Undecided
+                    };
+                    assert_eq!(g.decide(n, hits), want, "n {n} p0 {p0} hits {hits}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn planning_gives_wilks_for_one_look_and_more_for_a_sequence() {
+        let exact = |p0| BinomialGate { p0, alpha: 0.05, method: Method::Exact };
+        assert_eq!(exact(0.99).fewest_runs_to_pass(1_000_000_000), Some(299));
+        assert_eq!(exact(0.95).fewest_runs_to_pass(1_000_000_000), Some(59));
+        assert_eq!(exact(0.99).fewest_runs_to_pass(298), None);
+        for p0 in [0.5, 0.85, 0.95, 0.99] {
+            let seq = BinomialGate { p0, alpha: 0.05, method: Method::Sequential };
+            let n = seq.fewest_runs_to_pass(1_000_000).unwrap();
+            // it is the first all-hits count that passes
+            assert_eq!(seq.decide(n, n), Decision::Pass);
+            assert_ne!(seq.decide(n - 1, n - 1), Decision::Pass, "p0 {p0}");
+            assert!(n >= exact(p0).fewest_runs_to_pass(u64::MAX).unwrap(), "p0 {p0}: {n}");
+        }
+    }
+
+    #[test]
+    fn runs_to_decide_is_where_the_observed_rate_decides() {
+        let g = BinomialGate { p0: 0.99, alpha: 0.05, method: Method::Exact };
+        // 3 exceedances in 300 runs: rate 0.99, the boundary itself, never decides
+        assert_eq!(g.runs_to_decide(300, 297, 1_000_000), None);
+        // 1 exceedance in 300: undecided now, decided later at the same rate
+        assert_eq!(g.decide(300, 299), Decision::Undecided);
+        let m = g.runs_to_decide(300, 299, 1_000_000).unwrap();
+        let at = |m: u64| ((299.0 / 300.0) * m as f64).round() as u64;
+        assert_eq!(g.decide(m, at(m)), Decision::Pass);
+        assert_eq!(g.decide(m - 1, at(m - 1)), Decision::Undecided);
+        // already decided: the runs it has
+        assert_eq!(g.runs_to_decide(1000, 1000, 1_000_000), Some(1000));
+    }
+
+    /// The sequential guarantee by simulation: 10,000 synthetic streams with a hit rate
+    /// exactly at the boundary, looked at after every 256-run chunk up to 16 chunks (as
+    /// `runs: {max: 4096, until: decided}` does). Any verdict there is one the requirement
+    /// cannot support, so the rate of decided streams must stay at or below alpha = 0.05
+    /// plus three Monte Carlo standard errors. As a control, the one-look exact test
+    /// applied at every look is shown to break the guarantee (the reason a sequence is
+    /// needed), and away from the boundary the sequence decides (it is not vacuous).
+    #[test]
+    fn looking_after_every_chunk_keeps_the_wrong_verdict_rate_at_alpha() {
+        use rand_distr::{Binomial, Distribution};
+        let (reps, looks, chunk, alpha) = (10_000u32, 16u64, 256u64, 0.05);
+        let se3 = 3.0 * (alpha * (1.0 - alpha) / f64::from(reps)).sqrt();
+        let mut rng = ChaCha20Rng::seed_from_u64(1970);
+        for p0 in [0.5, 0.85, 0.95, 0.99] {
+            let seq = BinomialGate { p0, alpha, method: Method::Sequential };
+            let naive = BinomialGate { method: Method::Exact, ..seq };
+            let draw = Binomial::new(chunk, p0).unwrap();
+            let (mut wrong, mut naive_wrong) = (0u32, 0u32);
+            for _ in 0..reps {
+                let (mut hits, mut seq_done, mut naive_done) = (0u64, false, false);
+                for look in 1..=looks {
+                    hits += draw.sample(&mut rng);
+                    let n = look * chunk;
+                    seq_done |= seq.decide(n, hits) != Decision::Undecided;
+                    naive_done |= naive.decide(n, hits) != Decision::Undecided;
+                    if seq_done && naive_done {
+                        break;
+                    }
+                }
+                wrong += u32::from(seq_done);
+                naive_wrong += u32::from(naive_done);
+            }
+            let (rate, naive_rate) = (f64::from(wrong) / f64::from(reps), f64::from(naive_wrong) / f64::from(reps));
+            // the README quotes these (`cargo test --lib looking_after -- --nocapture`)
+            eprintln!(
+                "p0 {p0}: {reps} streams at the boundary, 16 looks: wrong verdicts {rate:.4} (sequence), {naive_rate:.4} (one-look test at every look)"
+            );
+            assert!(rate <= alpha + se3, "p0 {p0}: wrong verdicts {rate}");
+            assert!(naive_rate > 2.0 * alpha, "p0 {p0}: repeated one-look tests err {naive_rate}");
+            // a hit rate a third of the way to 1 (or 0) is decided within the looks
+            for q in [p0 + (1.0 - p0) / 1.5, p0 - p0 / 3.0] {
+                let draw = Binomial::new(chunk, q).unwrap();
+                let mut decided = 0u32;
+                for _ in 0..1000 {
+                    let mut hits = 0;
+                    decided += u32::from((1..=looks).any(|look| {
+                        hits += draw.sample(&mut rng);
+                        seq.decide(look * chunk, hits) != Decision::Undecided
+                    }));
+                }
+                assert!(decided >= 900, "p0 {p0} q {q}: decided {decided} of 1000");
+            }
+        }
+    }
+
+    /// At one look the exact test errs at most alpha on each side at the boundary, by
+    /// simulation as above.
+    #[test]
+    fn one_look_errs_at_most_alpha_at_the_boundary() {
+        use rand_distr::{Binomial, Distribution};
+        let (reps, alpha) = (10_000u32, 0.05);
+        let se3 = 3.0 * (alpha * (1.0 - alpha) / f64::from(reps)).sqrt();
+        let mut rng = ChaCha20Rng::seed_from_u64(41);
+        for (n, p0) in [(59u64, 0.95), (300, 0.99), (1000, 0.85)] {
+            let g = BinomialGate { p0, alpha, method: Method::Exact };
+            let draw = Binomial::new(n, p0).unwrap();
+            let (mut pass, mut fail) = (0u32, 0u32);
+            for _ in 0..reps {
+                match g.decide(n, draw.sample(&mut rng)) {
+                    Decision::Pass => pass += 1,
+                    Decision::Fail => fail += 1,
+                    Decision::Undecided => {}
+                }
+            }
+            for (side, k) in [("pass", pass), ("fail", fail)] {
+                assert!(f64::from(k) / f64::from(reps) <= alpha + se3, "n {n} p0 {p0}: {side} {k}");
+            }
         }
     }
 }

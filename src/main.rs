@@ -59,6 +59,10 @@ enum Command {
         /// also write runs as a Hive-partitioned dataset, runs/controller=*/part-*.parquet
         #[arg(long)]
         hive: bool,
+        /// stop at the first 256-run chunk where every gate is decided, flying at most the
+        /// campaign's runs (or --runs): the flag form of `runs: {max: N, until: decided}`
+        #[arg(long)]
+        until_decided: bool,
     },
     /// Merge the outputs of `run --shard K/N` (same campaign, every run exactly once) into
     /// the runs.parquet, summary.parquet and manifest of a single-machine run.
@@ -222,9 +226,9 @@ fn main() -> ExitCode {
         Command::Sim { file, out, force, no_plots } => {
             done(cmd::sim::sim(&file, out.as_deref(), force, no_plots), |o| (cmd::sim::report(o), true))
         }
-        Command::Run { args, resume, shard, hive } => {
+        Command::Run { args, resume, shard, hive, until_decided } => {
             let (file, mut opts) = args.run_options();
-            (opts.resume, opts.shard, opts.hive) = (resume, shard, hive);
+            (opts.resume, opts.shard, opts.hive, opts.until_decided) = (resume, shard, hive, until_decided);
             done(cmd::run::run(&file, &opts), |d| (cmd::run::report(d), d.outcome.passed()))
         }
         Command::Check { file, runs, seed } => {

@@ -324,13 +324,51 @@ pub fn statistics<E: From<PolarsError>>(controllers: &[&str], scan: &mut Scan<E>
                             })
                             .collect::<Vec<_>>(),
                     ),
+                    Column::new(
+                        "diff_p50_lo95".into(),
+                        d.iter().map(|a| a.interval(0).map(|i| i.0)).collect::<Vec<_>>(),
+                    ),
+                    Column::new(
+                        "diff_p50_hi95".into(),
+                        d.iter().map(|a| a.interval(0).map(|i| i.1)).collect::<Vec<_>>(),
+                    ),
                 ];
+                // the Clopper-Pearson 95% interval of aft_better_fraction
+                let cp: Vec<Option<(f64, f64)>> = pairs
+                    .iter()
+                    .zip(METRIC_NAMES.iter())
+                    .map(|(p, m)| {
+                        (p.compared > 0 && better(m) != Better::Neither)
+                            .then(|| crate::confidence::clopper_pearson(p.aft_better, p.compared, ALPHA95))
+                    })
+                    .collect();
+                let mut cols = cols;
+                cols.push(Column::new("aft_better_lo95".into(), cp.iter().map(|c| c.map(|c| c.0)).collect::<Vec<_>>()));
+                cols.push(Column::new("aft_better_hi95".into(), cp.iter().map(|c| c.map(|c| c.1)).collect::<Vec<_>>()));
                 Some(DataFrame::new(N_METRICS, cols)?)
             }
         };
         let table = SummaryTable::from_frame(&summary)?;
         Ok(Statistics { summary, paired, table })
     }
+}
+
+/// The order statistics `requests` asks for, each a (column, 0-based rank) with the
+/// column `c * N_METRICS + m` of controller `c` and metric `m`, over the values the
+/// quantiles see (a missing value as `+inf`), of the runs `scan` streams (called eight
+/// times): the same exact radix selection as [`statistics`], in the same bounded memory.
+pub fn order_statistics<E>(requests: &[(usize, u64)], scan: &mut Scan<E>) -> Result<Vec<f64>, E> {
+    let mut selects: Vec<Select> = requests.iter().map(|&(_, rank)| Select::new(rank)).collect();
+    for _ in 0..8 {
+        scan(&mut |s: &[Side]| {
+            for (sel, &(column, _)) in selects.iter_mut().zip(requests) {
+                let (c, m) = (column / N_METRICS, column % N_METRICS);
+                sel.observe(key(s[c].values[m].unwrap_or(f64::INFINITY)));
+            }
+        })?;
+        selects.iter_mut().for_each(Select::narrow);
+    }
+    Ok(selects.iter().map(Select::value).collect())
 }
 
 /// The statistics of a campaign.
@@ -346,7 +384,10 @@ pub struct Statistics {
     /// `min_separation_m`; null for `min_separation_t_s`, a time of an event), a never-settled error
     /// counting as `+inf` (so a tie of two unsettled runs is not a win). Runs where only
     /// one controller failed to complete are not compared; they are counted in
-    /// `n_aft_only_failed` and `n_pd_only_failed`.
+    /// `n_aft_only_failed` and `n_pd_only_failed`. `diff_p50_lo95`/`diff_p50_hi95` are the
+    /// exact 95% order-statistic interval of the median difference (an end beyond the
+    /// sample is +-inf), `aft_better_lo95`/`aft_better_hi95` the Clopper-Pearson 95%
+    /// interval of `aft_better_fraction`.
     pub paired: Option<DataFrame>,
     /// `summary` for gates and printing
     pub table: SummaryTable,

@@ -10,8 +10,12 @@ pub struct Campaign {
     /// name of the campaign; also the default output directory `results/<name>/`
     pub name: String,
     pub description: Option<String>,
-    /// number of runs (scenarios), each flown by every controller
+    /// number of runs (scenarios), each flown by every controller; with `until_decided`
+    /// the most runs flown
     pub runs: u64,
+    /// `runs: {max, until: decided}`: stop at the first chunk boundary where every gate is
+    /// decided (the gates then use the confidence sequence, `confidence::Method::Sequential`)
+    pub until_decided: bool,
     /// campaign seed of the keyed streams
     pub seed: u64,
     /// the distributions every run's scenario is drawn from
@@ -31,6 +35,11 @@ pub struct Campaign {
 }
 
 impl Campaign {
+    /// How the gates look at the runs: once (fixed runs) or after every chunk.
+    pub fn method(&self) -> crate::confidence::Method {
+        if self.until_decided { crate::confidence::Method::Sequential } else { crate::confidence::Method::Exact }
+    }
+
     /// Trace decimation in steps.
     pub fn trace_every(&self) -> usize {
         (self.trace_step_s / self.sim.step_s).round() as usize

@@ -5,6 +5,7 @@ use super::error::Error;
 use crate::campaign::{Campaign, fly_group};
 use crate::config;
 use crate::config::tune::TuneFile;
+use crate::gates::BinomialForm;
 use crate::sim::LANE_GROUP;
 use crate::tune::{candidates, planned_simulations};
 use std::path::Path;
@@ -150,5 +151,47 @@ fn report_campaign(o: &CheckOutcome) -> String {
         if o.timed_runs == 1 { "run 0".to_string() } else { format!("runs 0-{}", o.timed_runs - 1) },
         o.threads
     );
+    out += &planning(&o.campaign);
+    out
+}
+
+/// Sample-size planning: for each gate with a confidence, the fewest runs with which it
+/// can pass at all (every run within its limit: Wilks' rule at one look, more for the
+/// confidence sequence of `until: decided`), and a note when the campaign has fewer.
+pub fn planning(campaign: &Campaign) -> String {
+    let method = campaign.method();
+    let mut out = String::new();
+    for (i, t) in campaign.thresholds.iter().enumerate() {
+        let Some(form) = BinomialForm::of(t, method) else { continue };
+        let fewest = form.gate.fewest_runs_to_pass(crate::confidence::MAX_RUNS);
+        let one_look = match method {
+            crate::confidence::Method::Sequential => {
+                let exact = crate::confidence::BinomialGate { method: crate::confidence::Method::Exact, ..form.gate };
+                exact
+                    .fewest_runs_to_pass(crate::confidence::MAX_RUNS)
+                    .map(|n| format!("; {n} at one look"))
+                    .unwrap_or_default()
+            }
+            crate::confidence::Method::Exact => String::new(),
+        };
+        let needed = match fewest {
+            Some(n) => format!("can pass from {n} runs{one_look}, if every run is within the limit"),
+            None => "cannot pass within 1e9 runs".to_string(),
+        };
+        out += &format!(
+            "# plan: thresholds[{i}] {}: {needed} (hit probability {} at {}%, {})\n",
+            t.label(),
+            form.gate.p0,
+            (1.0 - form.gate.alpha) * 100.0,
+            method.name()
+        );
+        if fewest.is_none_or(|n| n > campaign.runs) {
+            out += &format!(
+                "# note: runs{} = {} is below that: thresholds[{i}] cannot pass (it will be UNDECIDED or FAIL)\n",
+                if campaign.until_decided { ".max" } else { "" },
+                campaign.runs
+            );
+        }
+    }
     out
 }

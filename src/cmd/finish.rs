@@ -47,6 +47,8 @@ pub struct Finishing {
     pub in_progress: InProgressManifest,
     /// the stop flag of SIGINT/SIGTERM (`run`): looked at between stages
     pub stop: Option<&'static AtomicBool>,
+    /// `runs: {until: decided}`: where and why the flight stopped
+    pub stopping: Option<crate::output::manifest::Stopping>,
 }
 
 impl Finishing {
@@ -108,6 +110,8 @@ pub fn finish_campaign(
     for part in writer.part_paths() {
         spool.write_part(&part, |c, status| counts[c].1.add_name(status))?;
     }
+    let method = campaign.method();
+    let (tallies, bounds) = spool.gate_evidence(&names, &campaign.thresholds, method)?;
     let stats = spool.statistics(&names)?;
     out.frame("summary.parquet", crate::output::meta::with_units(stats.summary.clone()))?;
     if f.hive {
@@ -120,7 +124,7 @@ pub fn finish_campaign(
     if let Some(paired) = &stats.paired {
         out.frame("paired.parquet", crate::output::meta::with_units(paired.clone()))?;
     }
-    let verdicts = gates::evaluate(&campaign.thresholds, &stats.table);
+    let verdicts = gates::evaluate(&campaign.thresholds, &stats.table, Some(&tallies), &bounds, method);
     if !campaign.thresholds.is_empty() {
         let info = crate::output::gates::SuiteInfo {
             campaign: &campaign.name,
@@ -215,6 +219,7 @@ pub fn finish_campaign(
         files,
         sha256,
         provenance: super::provenance(),
+        stopping: f.stopping.clone(),
     })?;
     writer.remove_parts()?;
     Ok((stats.table, verdicts, counts))

@@ -5,7 +5,7 @@ use super::Done;
 use super::error::Error;
 use super::finish::{Finishing, finish_campaign};
 use super::run::shell_quote;
-use crate::campaign::{CHUNK_RUNS, Flown, RunOutcome};
+use crate::campaign::{CHUNK_RUNS, Flown, RunOutcome, chunk_count};
 use crate::config;
 use crate::output::manifest::{self, CompleteManifest, InProgressManifest, MANIFEST_VERSION, Manifest, State};
 use crate::output::{OutputDir, RunsLayout, RunsWriter, first_run, read_rows, row_count, runs_frame, sha256_file};
@@ -141,7 +141,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, opts: MergeOptions) -> R
         .map(|df| df.schema().as_ref().clone())
         .map_err(|source| crate::output::OutputError::Parquet { path: dir.path().join("runs.parquet"), source })?;
     let mut writer = RunsWriter::create_with_schema(&dir, "runs.parquet", schema, &hash)?.discard_on_drop();
-    for s in &shards {
+    // `runs: {until: decided}`: the shards flew every chunk; the merge looks at the gates
+    // after each, in order, and keeps the runs up to the first look where all are decided,
+    // as one machine would have stopped
+    let mut looks = campaign.until_decided.then(|| super::run::Looks::new(campaign));
+    let mut stopping = None;
+    'shards: for s in &shards {
         let path = s.dir.join("runs.parquet");
         let mut start = s.lo();
         while start < s.hi() {
@@ -151,9 +156,22 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, opts: MergeOptions) -> R
             if df.height() != (end - start) as usize * nc || first_run(&df) != Some(start) {
                 return Err(bad(&s.dir, format!("runs.parquet does not hold runs {start}..{end} in order")));
             }
+            if let Some(looks) = &mut looks {
+                crate::output::frame_runs(&df, &path, nc, |_, sides, _| looks.tallies.add(sides))?;
+            }
             writer.append_frame(df, start..end)?;
             start = end;
+            if let Some(record) =
+                looks.as_mut().and_then(|l| l.look(start.div_ceil(CHUNK_RUNS) - 1, chunk_count(campaign.runs)))
+            {
+                stopping = Some(record);
+                break 'shards;
+            }
         }
+    }
+    let mut merged = loaded.clone();
+    if let Some(record) = &stopping {
+        merged.campaign.runs = record.runs;
     }
     let merged_from: Vec<String> = shards.iter().map(|s| s.dir.display().to_string()).collect();
     let mut again: Vec<String> = vec!["prox-mc".into(), "merge".into()];
@@ -185,12 +203,13 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, opts: MergeOptions) -> R
         no_plots: opts.no_plots,
         in_progress,
         stop: None,
+        stopping,
     };
     let (summary, verdicts, counts) =
-        finish_campaign(&loaded, &hash, dir.clone(), writer, 0..loaded.campaign.runs, &finishing, t0)?;
+        finish_campaign(&merged, &hash, dir.clone(), writer, 0..merged.campaign.runs, &finishing, t0)?;
     let wall_s = t0.elapsed().as_secs_f64();
     let flown = Flown { counts, busy_s: 0.0, flown_runs: 0 };
-    let outcome = RunOutcome { campaign: loaded.campaign, flown, summary, verdicts, wall_s };
+    let outcome = RunOutcome { campaign: merged.campaign, flown, summary, verdicts, wall_s };
     Ok(Done { outcome, out_dir: dir.path().to_path_buf() })
 }
 

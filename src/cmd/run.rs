@@ -14,9 +14,13 @@ use super::error::{Error, exit};
 use super::finish::{Finishing, finish_campaign};
 use super::progress_bar;
 use crate::campaign::{Flown, Interrupted, RunOutcome, Shard, chunk_count, chunk_runs, fly_chunks, stop_flag};
+use crate::confidence::Method;
 use crate::config;
+use crate::gates::Tallies;
 use crate::output::manifest::{self, InProgressManifest, MANIFEST_VERSION, Manifest, ResumeState, State};
+use crate::output::manifest::{StopReason, Stopping};
 use crate::output::{OutputDir, RunsLayout, RunsWriter, write_durably};
+use crate::summary::Side;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
@@ -37,6 +41,8 @@ pub struct RunOptions {
     pub hive: bool,
     /// draw no figures (report.html and sensitivity.parquet are still written)
     pub no_plots: bool,
+    /// `--until-decided`: as `runs: {max: runs, until: decided}`
+    pub until_decided: bool,
 }
 
 /// `arg` quoted for a POSIX shell: as it is when it holds only characters no shell
@@ -72,6 +78,9 @@ pub fn resume_command(file: &Path, opts: &RunOptions, out: &Path) -> String {
     if opts.no_plots {
         args.push("--no-plots".into());
     }
+    if opts.until_decided {
+        args.push("--until-decided".into());
+    }
     args.iter().map(|a| shell_quote(a)).collect::<Vec<_>>().join(" ")
 }
 
@@ -85,6 +94,9 @@ pub fn resume_command(file: &Path, opts: &RunOptions, out: &Path) -> String {
 pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
     let mut loaded = config::load_file(file)?;
     loaded.override_with(opts.runs, opts.seed)?;
+    if opts.until_decided {
+        loaded.until_decided()?;
+    }
     let hash = loaded.hash();
     let campaign = &loaded.campaign;
     let default_out = match opts.shard {
@@ -196,15 +208,45 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
     write_record(&in_progress(&writer))?;
     let mut flown_runs = 0;
     let mut stopped = false;
-    for range in missing_ranges(&chunks, |k| writer.has_part(k)) {
-        let (flown, stop_early) = fly_chunks(campaign, range, &|n| progress.inc(n), stop, &busy_ns, |k, rows| {
-            writer.write(k, chunk_runs(&(k..k + 1), campaign.runs), rows)?;
-            write_record(&in_progress(&writer))
-        })?;
-        flown_runs += flown;
-        if stop_early {
-            stopped = true;
-            break;
+    // `runs: {until: decided}` on one machine: chunk after chunk in order, the gates
+    // looked at after each; a shard flies its whole slice and `merge` finds the stop.
+    let sequential = campaign.until_decided && opts.shard.is_none();
+    let mut looks = sequential.then(|| Looks::new(campaign));
+    let mut stopping = None;
+    if let Some(looks) = &mut looks {
+        for k in chunks.clone() {
+            if writer.has_part(k) {
+                let part = writer.part_path(k).ok_or_else(|| Error::Internal(format!("part {k} is not committed")))?;
+                crate::output::read_part_runs(&part, nc, |_, sides, _| looks.tallies.add(sides))?;
+            } else {
+                let (flown, stop_early) =
+                    fly_chunks(campaign, k..k + 1, &|n| progress.inc(n), stop, &busy_ns, |k, rows| {
+                        looks.add_rows(rows, nc);
+                        writer.write(k, chunk_runs(&(k..k + 1), campaign.runs), rows)?;
+                        write_record(&in_progress(&writer))
+                    })?;
+                flown_runs += flown;
+                if stop_early {
+                    stopped = true;
+                    break;
+                }
+            }
+            if let Some(record) = looks.look(k, chunks.end) {
+                stopping = Some(record);
+                break;
+            }
+        }
+    } else {
+        for range in missing_ranges(&chunks, |k| writer.has_part(k)) {
+            let (flown, stop_early) = fly_chunks(campaign, range, &|n| progress.inc(n), stop, &busy_ns, |k, rows| {
+                writer.write(k, chunk_runs(&(k..k + 1), campaign.runs), rows)?;
+                write_record(&in_progress(&writer))
+            })?;
+            flown_runs += flown;
+            if stop_early {
+                stopped = true;
+                break;
+            }
         }
     }
     progress.finish_and_clear();
@@ -216,6 +258,17 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
             resume,
         }));
     }
+    // a campaign that stopped when its gates were decided holds the first runs only
+    let kept = match &stopping {
+        Some(record) => {
+            let end = record.runs;
+            if writer.records().any(|r| r.runs[1] > end) {
+                return Err(Error::Internal(format!("parts beyond the stop at {end} runs")));
+            }
+            runs.start..end
+        }
+        None => runs.clone(),
+    };
     let wall_s = t0.elapsed().as_secs_f64();
     let busy_s = busy_ns.load(Ordering::Relaxed) as f64 * 1e-9;
     let finishing = Finishing {
@@ -231,11 +284,77 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
         no_plots: opts.no_plots,
         in_progress: in_progress(&writer),
         stop: Some(stop),
+        stopping,
     };
-    let (summary, verdicts, counts) = finish_campaign(&loaded, &hash, dir.clone(), writer, runs, &finishing, t0)?;
+    let mut loaded = loaded.clone();
+    if finishing.stopping.is_some() {
+        loaded.campaign.runs = kept.end; // the campaign is the runs it kept
+    }
+    let (summary, verdicts, counts) = finish_campaign(&loaded, &hash, dir.clone(), writer, kept, &finishing, t0)?;
     let flown = Flown { counts, busy_s, flown_runs };
     let outcome = RunOutcome { campaign: loaded.campaign, flown, summary, verdicts, wall_s };
     Ok(Done { outcome, out_dir: dir.path().to_path_buf() })
+}
+
+/// The looks of a `runs: {until: decided}` campaign at its gates, chunk after chunk.
+pub struct Looks {
+    pub tallies: Tallies,
+    max_runs: u64,
+    chunk_runs: u64,
+    /// per gate: the runs at the first look that found it decided
+    decided_at: Vec<Option<u64>>,
+}
+
+impl Looks {
+    pub fn new(campaign: &crate::campaign::Campaign) -> Self {
+        let names = campaign.controller_names();
+        Self {
+            tallies: Tallies::new(&campaign.thresholds, &names, Method::Sequential),
+            max_runs: campaign.runs,
+            chunk_runs: crate::campaign::CHUNK_RUNS,
+            decided_at: vec![None; campaign.thresholds.len()],
+        }
+    }
+
+    /// Count a chunk's rows (one per controller per run, in run order).
+    pub fn add_rows(&mut self, rows: &[crate::campaign::RunRow], controllers: usize) {
+        let mut sides = vec![Side::default(); controllers];
+        for run in rows.chunks(controllers) {
+            for (side, row) in sides.iter_mut().zip(run) {
+                *side = Side::of(&row.record);
+            }
+            self.tallies.add(&sides);
+        }
+    }
+
+    /// After chunk `k` (of `chunks`): the stop record when every gate is decided or this
+    /// was the last chunk.
+    pub fn look(&mut self, k: u64, chunks: u64) -> Option<Stopping> {
+        let runs = ((k + 1) * self.chunk_runs).min(self.max_runs);
+        for (at, decided) in self.decided_at.iter_mut().zip(self.tallies.decided()) {
+            if decided && at.is_none() {
+                *at = Some(runs);
+            }
+        }
+        let undecided = self.tallies.undecided();
+        let reason = if undecided == 0 {
+            StopReason::Decided
+        } else if k + 1 >= chunks {
+            StopReason::MaxRuns
+        } else {
+            return None;
+        };
+        Some(Stopping {
+            rule: "until decided".into(),
+            reason,
+            runs,
+            max_runs: self.max_runs,
+            looks: k + 1,
+            undecided_gates: undecided as u64,
+            gates_decided_at_runs: self.decided_at.clone(),
+            method: Method::Sequential.name().into(),
+        })
+    }
 }
 
 /// The maximal runs of consecutive chunks of `chunks` that `present` says are missing.

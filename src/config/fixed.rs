@@ -48,7 +48,7 @@ pub fn fixed_campaign(resolved: &RawCampaign, sc: &Scenario, run: u64) -> RawCam
         resolved.name, resolved.seed
     ));
     c.name = format!("{}_run{run}", resolved.name);
-    c.runs = 1;
+    c.runs = super::raw::RawRuns::Fixed(1);
     let ch = &mut c.chaser;
     body(
         &mut ch.mass_kg,

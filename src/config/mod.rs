@@ -17,10 +17,10 @@ pub mod schema;
 pub use fixed::fixed_campaign;
 pub mod tune;
 
-use crate::campaign::{Campaign, TraceSpec};
+use crate::campaign::{CHUNK_RUNS, Campaign, TraceSpec};
 use crate::control::{AftGains, AftInitialEstimates, ControllerKind, ControllerSpec, PdHinfGains};
 use crate::dynamics::{DisturbanceModel, Inertia};
-use crate::gates::{Bound, Threshold};
+use crate::gates::{Bound, GateConfidence, Threshold};
 use crate::sampling::{AttitudeSpec, InertiaDispersion, InertiaSpec, Scalar, Vec3Spec};
 use crate::scenario::{Bands, BodySpec, DivergenceBounds, HarmonicSpec, ScenarioSpec, SimOptions};
 use crate::summary::stat_rules;
@@ -60,12 +60,28 @@ impl CampaignFile {
                 });
             }
             self.campaign.runs = runs;
-            self.resolved.runs = runs;
+            self.resolved.runs = match self.resolved.runs {
+                RawRuns::Fixed(_) => RawRuns::Fixed(runs),
+                RawRuns::Until(u) => RawRuns::Until(RawRunsUntil { max: Some(runs), ..u }),
+            };
         }
         if let Some(seed) = seed {
             self.campaign.seed = seed;
             self.resolved.seed = seed;
         }
+        Ok(())
+    }
+
+    /// `--until-decided`: make the campaign `runs: {max: runs, until: decided}`, validated
+    /// as if the file said so.
+    pub fn until_decided(&mut self) -> Result<(), ConfigError> {
+        let mut raw = self.resolved.clone();
+        raw.runs = RawRuns::Until(RawRunsUntil { max: Some(raw.runs.max()), until: RawUntil::Decided });
+        *self = validate(&raw).map_err(|errors| ConfigError::Override {
+            flag: "--until-decided",
+            value: "set".into(),
+            rule: errors.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "),
+        })?;
         Ok(())
     }
 
@@ -91,8 +107,8 @@ impl CampaignFile {
     }
 }
 
-/// Most runs a campaign may ask for.
-pub const MAX_RUNS: u64 = 1_000_000_000;
+/// Most runs a campaign may ask for (defined beside the searches that stop there).
+pub use crate::confidence::MAX_RUNS;
 
 /// One rejected value.
 #[derive(Debug, Clone, PartialEq)]
@@ -505,11 +521,60 @@ impl Checker {
                 Bound::Max(f64::NAN)
             }
         };
+        let confidence = t.confidence.map(|level| {
+            let open_unit = |v: f64| v > 0.0 && v < 1.0;
+            if !open_unit(level) {
+                self.fail(&field("confidence"), level, "must be strictly between 0 and 1, e.g. 0.95");
+            }
+            if let Some(rule) = crate::gates::confidence_rule(&t.stat, bound) {
+                self.fail(&field("confidence"), level, format!("does not apply to stat {}: {rule}", t.stat));
+            }
+            let fraction = t.stat == "settled_fraction" || t.stat == "clear_fraction";
+            if let (true, Bound::Max(m) | Bound::Min(m)) = (fraction, bound)
+                && !open_unit(m)
+            {
+                let key = if matches!(bound, Bound::Max(_)) { "max" } else { "min" };
+                self.fail(
+                    &field(key),
+                    m,
+                    "with confidence, a fraction's limit must be strictly between 0 and 1 (no number of runs shows a fraction of exactly 0 or 1)",
+                );
+            }
+            if let Some(cov) = t.coverage {
+                if !(t.stat == "max" || t.stat == "min") {
+                    self.fail(&field("coverage"), cov, "applies only to stat max or min (a quantile's coverage is its p)");
+                } else if !open_unit(cov) {
+                    self.fail(&field("coverage"), cov, "must be strictly between 0 and 1, e.g. 0.99");
+                }
+            }
+            GateConfidence {
+                level,
+                coverage: t.coverage,
+                undecided_passes: t.undecided == Some(RawUndecided::Pass),
+            }
+        });
+        if t.confidence.is_none() {
+            if let Some(cov) = t.coverage {
+                self.fail(
+                    &field("coverage"),
+                    cov,
+                    "needs confidence: the coverage of a max or min is claimed at a confidence",
+                );
+            }
+            if let Some(u) = t.undecided {
+                self.fail(
+                    &field("undecided"),
+                    format!("{u:?}").to_lowercase(),
+                    "needs confidence: a gate without one is never undecided",
+                );
+            }
+        }
         (self.errors.len() == n).then(|| Threshold {
             controller,
             metric: t.metric.clone(),
             stat: t.stat.clone(),
             bound,
+            confidence,
         })
     }
 }
@@ -523,8 +588,26 @@ fn validate(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
     if !name_ok {
         c.fail("name", &raw.name, "must be non-empty, not start with '.', and use only letters, digits, '_', '-' and '.' (it names the output directory)");
     }
-    if !(1..=MAX_RUNS).contains(&raw.runs) {
-        c.fail("runs", raw.runs, format!("must be between 1 and {MAX_RUNS}"));
+    match raw.runs {
+        RawRuns::Fixed(n) if !(1..=MAX_RUNS).contains(&n) => {
+            c.fail("runs", n, format!("must be between 1 and {MAX_RUNS}"));
+        }
+        RawRuns::Fixed(_) => {}
+        RawRuns::Until(u) => match u.max {
+            None => c.fail(
+                "runs.max",
+                "missing",
+                "runs.until needs runs.max: the most runs to fly when the gates stay undecided",
+            ),
+            Some(m) if !(CHUNK_RUNS..=MAX_RUNS).contains(&m) => c.fail(
+                "runs.max",
+                m,
+                format!(
+                    "must be between {CHUNK_RUNS} and {MAX_RUNS}: the gates are looked at after each chunk of {CHUNK_RUNS} runs, so max must hold at least one"
+                ),
+            ),
+            Some(_) => {}
+        },
     }
 
     let ch = &raw.chaser;
@@ -687,13 +770,28 @@ fn validate(raw: &RawCampaign) -> Result<CampaignFile, Vec<FieldError>> {
     }
     let thresholds: Vec<Threshold> =
         raw.thresholds.iter().enumerate().filter_map(|(i, t)| c.threshold(i, t, &controllers)).collect();
+    if raw.runs.until_decided() {
+        if raw.thresholds.is_empty() {
+            c.fail("runs.until", "decided", "needs thresholds to decide: the campaign has none");
+        }
+        for (i, t) in raw.thresholds.iter().enumerate() {
+            if t.confidence.is_none() {
+                c.fail(
+                    &format!("thresholds[{i}].confidence"),
+                    "missing",
+                    "runs.until: decided needs a confidence on every threshold (a point estimate is never decided before the last run)",
+                );
+            }
+        }
+    }
 
     match (chaser, target) {
         (Some(chaser), Some(target)) if c.errors.is_empty() => Ok(CampaignFile {
             campaign: Campaign {
                 name: raw.name.clone(),
                 description: raw.description.clone(),
-                runs: raw.runs,
+                runs: raw.runs.max(),
+                until_decided: raw.runs.until_decided(),
                 seed: raw.seed,
                 spec: ScenarioSpec {
                     chaser,

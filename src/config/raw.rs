@@ -29,9 +29,11 @@ pub struct RawCampaign {
     /// one line on what the campaign is for (report.html and the manifest)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
-    /// number of sampled scenarios; each is flown by every listed controller
+    /// number of sampled scenarios, each flown by every listed controller; or
+    /// `{max: N, until: decided}` to stop at the first 256-run chunk boundary where every
+    /// gate is decided
     #[serde(default = "default_runs")]
-    pub runs: u64,
+    pub runs: RawRuns,
     /// campaign seed: with the run index and parameter path it keys every random stream
     #[serde(default)]
     pub seed: u64,
@@ -70,8 +72,8 @@ pub struct RawCampaign {
     pub thresholds: Vec<RawThreshold>,
 }
 
-fn default_runs() -> u64 {
-    1
+fn default_runs() -> RawRuns {
+    RawRuns::Fixed(1)
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
@@ -461,6 +463,100 @@ pub struct RawThreshold {
     /// the statistic must be at least this (give max or min)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub min: Option<f64>,
+    /// confidence level in (0, 1), e.g. 0.95: the gate passes only when the one-sided
+    /// bound of the statistic is within the limit, fails when the bound on the other side
+    /// is beyond it, and is otherwise undecided (quantiles, settled_fraction,
+    /// clear_fraction, max with max:, min with min:)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub confidence: Option<f64>,
+    /// for max (or min) with confidence: the fraction of runs the limit must cover, in
+    /// (0, 1); default: the confidence (95/95)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coverage: Option<f64>,
+    /// what an undecided gate does: fail (default) or pass
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub undecided: Option<RawUndecided>,
+}
+
+/// What an undecided confidence gate does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RawUndecided {
+    /// the gate fails (the default: no evidence is not a pass)
+    Fail,
+    /// the gate passes, shown as UNDECIDED
+    Pass,
+}
+
+/// `runs`: a number of runs, or `{max: N, until: decided}`.
+// Deserialised by hand, not untagged, so that a wrong value gets its line and column and
+// what was expected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, JsonSchema)]
+#[serde(untagged)]
+pub enum RawRuns {
+    /// fly exactly this many runs
+    Fixed(u64),
+    /// fly chunk after chunk of 256 runs until every gate is decided, or max runs
+    Until(RawRunsUntil),
+}
+
+/// `runs: {max: N, until: decided}`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawRunsUntil {
+    /// the most runs flown (at least one chunk of 256)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<u64>,
+    /// `decided`: stop at the first chunk boundary where every gate (each with a
+    /// confidence) is decided
+    pub until: RawUntil,
+}
+
+/// When an open-ended campaign stops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RawUntil {
+    /// every gate is decided
+    Decided,
+}
+
+impl<'de> Deserialize<'de> for RawRuns {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Runs;
+        impl<'de> serde::de::Visitor<'de> for Runs {
+            type Value = RawRuns;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a whole number of runs, or {max: N, until: decided}")
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<RawRuns, E> {
+                Ok(RawRuns::Fixed(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<RawRuns, E> {
+                u64::try_from(v)
+                    .map(RawRuns::Fixed)
+                    .map_err(|_| E::invalid_value(serde::de::Unexpected::Signed(v), &self))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<RawRuns, A::Error> {
+                RawRunsUntil::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(RawRuns::Until)
+            }
+        }
+        d.deserialize_any(Runs)
+    }
+}
+
+impl RawRuns {
+    /// The runs flown at most (a missing `max` as 0, which validation refuses).
+    pub fn max(&self) -> u64 {
+        match *self {
+            Self::Fixed(n) => n,
+            Self::Until(u) => u.max.unwrap_or(0),
+        }
+    }
+
+    /// Whether the campaign stops when its gates are decided.
+    pub fn until_decided(&self) -> bool {
+        matches!(self, Self::Until(_))
+    }
 }
 
 // ---------------------------------------------------------------------------------------

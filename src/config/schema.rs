@@ -44,7 +44,16 @@ pub fn text(schema: &Value) -> String {
 
 fn tighten_campaign(s: &mut Value) {
     add_signed_defs(s);
-    root(s, "runs").merge(json!({"minimum": 1, "maximum": MAX_RUNS}));
+    def(s, "RawRuns")
+        .pointer_mut("/anyOf/0")
+        .expect("runs: a number or {max, until}")
+        .merge(json!({"minimum": 1, "maximum": MAX_RUNS}));
+    prop(s, "RawRunsUntil", "max").merge(json!({"minimum": crate::campaign::CHUNK_RUNS, "maximum": MAX_RUNS}));
+    def(s, "RawRunsUntil").merge(json!({"required": ["max", "until"]}));
+    // until: decided needs gates, each with a confidence
+    s.merge(json!({"if": {"properties": {"runs": {"type": "object"}}, "required": ["runs"]},
+                   "then": {"required": ["thresholds"],
+                            "properties": {"thresholds": {"minItems": 1, "items": {"required": ["confidence"]}}}}}));
     root(s, "name").merge(json!({"pattern": "^[A-Za-z0-9_-][A-Za-z0-9_.-]*$"}));
     s.merge(json!({"dependentRequired": {"actuators": ["flight_software"], "navigation": ["flight_software"]}}));
 
@@ -100,6 +109,7 @@ fn tighten_campaign(s: &mut Value) {
     retype(prop(s, "RawSafety", "corridor_half_angle_deg"), "RawScalar", "HalfAngleScalar");
 
     gate(def(s, "RawThreshold"));
+    confidence_rules(def(s, "RawThreshold"));
 }
 
 fn tighten_tune(s: &mut Value) {
@@ -158,6 +168,25 @@ fn gate(t: &mut Value) {
         })
         .collect();
     t.merge(json!({"allOf": conditions, "oneOf": [{"required": ["max"]}, {"required": ["min"]}]}));
+}
+
+/// A gate's `confidence`, `coverage` and `undecided`: levels strictly inside (0, 1), the
+/// statistics a confidence applies to (`gates::confidence_rule`), `coverage` only for
+/// `max` and `min`, and neither `coverage` nor `undecided` without a confidence.
+fn confidence_rules(t: &mut Value) {
+    for key in ["confidence", "coverage"] {
+        prop_of(t, key).merge(json!({"exclusiveMinimum": 0, "exclusiveMaximum": 1}));
+    }
+    let stats: Vec<&str> = crate::gates::CONFIDENCE_STATS.to_vec();
+    let rules = json!([
+        {"if": {"required": ["confidence"]}, "then": {"properties": {"stat": {"enum": stats}}}},
+        {"if": {"required": ["confidence"], "properties": {"stat": {"const": "max"}}}, "then": {"required": ["max"]}},
+        {"if": {"required": ["confidence"], "properties": {"stat": {"const": "min"}}}, "then": {"required": ["min"]}},
+        {"if": {"required": ["coverage"]}, "then": {"properties": {"stat": {"enum": ["max", "min"]}}}},
+    ]);
+    let all = t.get_mut("allOf").and_then(Value::as_array_mut).expect("gate() wrote allOf");
+    all.extend(rules.as_array().expect("an array").iter().cloned());
+    t.merge(json!({"dependentRequired": {"coverage": ["confidence"], "undecided": ["confidence"]}}));
 }
 
 /// The attitude forms' angles: `angle_std_deg` in [0, 180], `max_angle_deg` in (0, 180],

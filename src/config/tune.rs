@@ -251,9 +251,20 @@ fn validate(raw: RawTune, base_path: PathBuf, base: CampaignFile) -> Result<Tune
             e.fail("runs", runs, format!("must be between 1 and {MAX_RUNS}"));
         } else {
             base.runs = runs;
-            base_resolved.runs = runs;
+            base_resolved.runs = super::raw::RawRuns::Fixed(runs);
         }
     }
+    if base.until_decided && raw.runs.is_none() {
+        e.fail(
+            "runs",
+            "missing",
+            format!(
+                "the base campaign {} has runs: {{until: decided}}; a search scores every candidate on the same runs, so give runs here",
+                base_path.display()
+            ),
+        );
+    }
+    base.until_decided = false;
 
     // The searched gains, in the controller's declaration order.
     let names: Vec<&str> = match spec {
@@ -371,7 +382,13 @@ fn validate(raw: RawTune, base_path: PathBuf, base: CampaignFile) -> Result<Tune
             }
         };
         if let (Some(bound), true) = (bound, e.0.len() == n) {
-            constraints.push(Threshold { controller, metric: c.metric.clone(), stat: c.stat.clone(), bound });
+            constraints.push(Threshold {
+                controller,
+                metric: c.metric.clone(),
+                stat: c.stat.clone(),
+                bound,
+                confidence: None,
+            });
         }
     }
     let pareto = raw.pareto.as_ref().and_then(|[a, b]| {

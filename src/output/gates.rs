@@ -1,6 +1,7 @@
 //! thresholds.json and junit.xml: the gate verdicts for scripts and CI servers.
 
 use super::dir::{OutputDir, OutputError};
+use crate::confidence::Decision;
 use crate::gates::{Bound, Verdict, show};
 
 /// The files [`write`] writes.
@@ -26,13 +27,8 @@ pub fn to_json(verdicts: &[Verdict]) -> serde_json::Value {
                 Bound::Max(x) => ("max", x),
                 Bound::Min(x) => ("min", x),
             };
-            let value = match v.value {
-                Some(x) if x.is_finite() => serde_json::json!(x),
-                Some(x) if x.is_nan() => serde_json::json!("nan"),
-                Some(x) => serde_json::json!(if x > 0.0 { "inf" } else { "-inf" }),
-                None => serde_json::Value::Null,
-            };
-            serde_json::json!({
+            let value = v.value.map_or(serde_json::Value::Null, number);
+            let mut gate = serde_json::json!({
                 "controller": t.controller.name(),
                 "metric": t.metric,
                 "stat": t.stat,
@@ -40,10 +36,42 @@ pub fn to_json(verdicts: &[Verdict]) -> serde_json::Value {
                 "value": value,
                 "passed": v.passed,
                 "note": v.note,
-            })
+            });
+            if let Some(c) = &v.confident {
+                let decision = match c.decision {
+                    Decision::Pass => "pass",
+                    Decision::Fail => "fail",
+                    Decision::Undecided => "undecided",
+                };
+                gate["verdict"] = serde_json::json!(decision.to_uppercase());
+                gate["confidence"] = serde_json::json!({
+                    "level": c.level,
+                    "coverage": t.confidence.and_then(|g| g.coverage),
+                    "method": c.method.name(),
+                    "decision": decision,
+                    "undecided_passes": t.confidence.is_some_and(|g| g.undecided_passes),
+                    "runs": c.tally.n,
+                    "hits": c.tally.hits,
+                    "required_hit_probability": c.p0,
+                    "bound": c.bound.map(number),
+                    "bound_side": match t.bound { Bound::Max(_) => "upper", Bound::Min(_) => "lower" },
+                    "runs_to_decide": c.runs_to_decide,
+                    "fewest_runs_to_pass": c.fewest_runs_to_pass,
+                });
+            }
+            gate
         })
         .collect();
     serde_json::json!({ "passed": verdicts.iter().all(|v| v.passed), "gates": gates })
+}
+
+/// A number as JSON: itself, or the string "inf", "-inf" or "nan".
+fn number(x: f64) -> serde_json::Value {
+    match x {
+        x if x.is_finite() => serde_json::json!(x),
+        x if x.is_nan() => serde_json::json!("nan"),
+        x => serde_json::json!(if x > 0.0 { "inf" } else { "-inf" }),
+    }
 }
 
 /// What junit.xml says of the campaign besides its gates.
@@ -106,13 +134,19 @@ pub fn junit(info: &SuiteInfo<'_>, verdicts: &[Verdict]) -> String {
             Some(x) => format!("{x:?}"),
             None => "none".into(),
         };
-        let verdict = if v.passed { "passed" } else { "FAILED" };
+        let verdict = match (v.undecided(), v.passed) {
+            (true, true) => "UNDECIDED, passes",
+            (true, false) => "UNDECIDED",
+            (false, true) => "passed",
+            (false, false) => "FAILED",
+        };
         let note = v.note.as_ref().map(|n| format!("; {n}")).unwrap_or_default();
         let out = xml_escape(&format!("value = {value} ({}: {verdict}{note})", v.threshold.label()));
         let message = xml_escape(&format!("{} is {}", v.threshold.label(), show(v)));
         xml += &format!("        <testcase name=\"{label}\" classname=\"{classname}\" time=\"0.000\">\n");
         if !v.passed {
-            xml += &format!("            <failure type=\"threshold\" message=\"{message}\"/>\n");
+            let kind = if v.undecided() { "undecided" } else { "threshold" };
+            xml += &format!("            <failure type=\"{kind}\" message=\"{message}\"/>\n");
         }
         xml += &format!("            <system-out>{out}</system-out>\n");
         xml += "        </testcase>\n";

@@ -144,6 +144,40 @@ pub struct CompleteManifest {
     pub sha256: BTreeMap<String, String>,
     /// the command line, build and machine that wrote this directory
     pub provenance: Provenance,
+    /// `runs: {until: decided}`: why the campaign stopped where it did
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopping: Option<Stopping>,
+}
+
+/// Why a `runs: {max, until: decided}` campaign stopped.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// every gate was decided at a chunk boundary
+    Decided,
+    /// `max` runs were flown with a gate still undecided
+    MaxRuns,
+}
+
+/// The stop of a `runs: {max, until: decided}` campaign, in manifest.json.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Stopping {
+    /// `until decided`
+    pub rule: String,
+    pub reason: StopReason,
+    /// the runs flown: the first `runs` of the keyed sequence
+    pub runs: u64,
+    /// `runs.max`
+    pub max_runs: u64,
+    /// looks at the gates (one per chunk)
+    pub looks: u64,
+    /// gates still undecided at the stop
+    pub undecided_gates: u64,
+    /// per gate, in the campaign's order: the runs at the first look that decided it
+    /// (null: undecided at the stop)
+    pub gates_decided_at_runs: Vec<Option<u64>>,
+    /// the test the gates used
+    pub method: String,
 }
 
 /// A campaign directory's manifest.json, either state.

@@ -146,6 +146,13 @@ pub fn describe(name: &str) -> (&'static str, String) {
             ),
         ),
         "aft_better_fraction" => ("-", "fraction of n_compared runs where the AFT value is better".into()),
+        "aft_better_lo95" | "aft_better_hi95" => {
+            ("-", "Clopper-Pearson exact 95% interval bound of aft_better_fraction".into())
+        }
+        "diff_p50_lo95" | "diff_p50_hi95" => (
+            "",
+            "bound of the exact distribution-free 95% interval of diff_p50 (an order statistic; +-inf when none reaches 95%), in the metric's unit".into(),
+        ),
         "mean" | "std" | "min" | "max" | "p05" | "p50" | "p90" | "p95" | "p99" => {
             ("", format!("{name} of the row's metric, in its unit (column unit)"))
         }
@@ -266,6 +273,10 @@ mod tests {
             "diff_p50",
             "diff_p95",
             "aft_better_fraction",
+            "diff_p50_lo95",
+            "diff_p50_hi95",
+            "aft_better_lo95",
+            "aft_better_hi95",
         ] {
             names.push(k.into());
         }

@@ -22,4 +22,4 @@ pub use parts::{
     PARTS_PER_ROW_GROUP, Rejected, RunsWriter, failed_runs, first_run, read_rows, row_count, sha256_file,
     write_hive_part,
 };
-pub use spool::Spool;
+pub use spool::{Spool, frame_runs, read_part_runs};

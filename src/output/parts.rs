@@ -242,6 +242,11 @@ impl RunsWriter {
         self.parts.keys().map(|&k| self.part(k)).collect()
     }
 
+    /// The file of committed chunk `index`; `None` when it is not committed.
+    pub fn part_path(&self, index: u64) -> Option<PathBuf> {
+        self.has_part(index).then(|| self.part(index))
+    }
+
     fn part(&self, k: u64) -> PathBuf {
         self.parts_dir.join(format!("part-{k:06}.parquet"))
     }

@@ -3,12 +3,70 @@
 //! the campaign as often as it needs without holding it in memory.
 
 use super::dir::{OutputDir, OutputError};
+use crate::confidence::Method;
+use crate::gates::{BinomialForm, Tallies, Threshold};
 use crate::sim::{METRIC_NAMES, N_METRICS};
 use crate::summary::{Side, Statistics};
 use polars::prelude::*;
 use std::fs;
 use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
+
+/// Call `each` with every run of a part of runs.parquet (rows in (run, controller) order,
+/// one per controller): its index, its sides in controller order and their statuses.
+pub fn read_part_runs(
+    part: &Path,
+    controllers: usize,
+    each: impl FnMut(u64, &[Side], &[&str]),
+) -> Result<(), OutputError> {
+    let parquet = |source| OutputError::Parquet { path: part.to_path_buf(), source };
+    let file = fs::File::open(part).map_err(|source| OutputError::Io { path: part.to_path_buf(), source })?;
+    let mut columns = vec!["run".to_string(), "status".to_string()];
+    columns.extend(METRIC_NAMES.iter().cloned());
+    let df = ParquetReader::new(file).with_columns(Some(columns)).finish().map_err(parquet)?;
+    frame_runs(&df, part, controllers, each)
+}
+
+/// [`read_part_runs`] of rows already read (`path` names them in errors).
+pub fn frame_runs(
+    df: &DataFrame,
+    path: &Path,
+    nc: usize,
+    mut each: impl FnMut(u64, &[Side], &[&str]),
+) -> Result<(), OutputError> {
+    let parquet = |source| OutputError::Parquet { path: path.to_path_buf(), source };
+    let runs: Vec<Option<u64>> = df.column("run").and_then(|c| Ok(c.u64()?.iter().collect())).map_err(parquet)?;
+    let statuses: Vec<String> = df
+        .column("status")
+        .and_then(|c| Ok(c.str()?.iter().map(|s| s.unwrap_or_default().to_string()).collect()))
+        .map_err(parquet)?;
+    let mut metrics = Vec::with_capacity(N_METRICS);
+    for m in METRIC_NAMES.iter() {
+        let c = df.column(m).and_then(|c| Ok(c.f64()?.iter().collect::<Vec<_>>())).map_err(parquet)?;
+        metrics.push(c);
+    }
+    if !runs.len().is_multiple_of(nc) {
+        return Err(OutputError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::other(format!(
+                "{} rows is not a whole number of runs of {nc} controllers",
+                runs.len()
+            )),
+        });
+    }
+    let mut sides = vec![Side::default(); nc];
+    let mut status: Vec<&str> = vec![""; nc];
+    for first in (0..runs.len()).step_by(nc) {
+        for (c, side) in sides.iter_mut().enumerate() {
+            let i = first + c;
+            debug_assert_eq!(runs[i], runs[first]);
+            status[c] = &statuses[i];
+            *side = Side { ok: statuses[i] == "ok", values: std::array::from_fn(|k| metrics[k][i]) };
+        }
+        each(runs[first].unwrap_or_default(), &sides, &status);
+    }
+    Ok(())
+}
 
 /// Bytes of one controller's side of a spooled run: ok flag, presence mask, metrics.
 const SIDE_BYTES: usize = 1 + 4 + 8 * N_METRICS;
@@ -40,42 +98,18 @@ impl Spool {
     /// (run, controller) order, one per controller per run. `status` is called with each
     /// row's controller index and status name.
     pub fn write_part(&mut self, part: &Path, mut status: impl FnMut(usize, &str)) -> Result<(), OutputError> {
-        let parquet = |source| OutputError::Parquet { path: part.to_path_buf(), source };
-        let file = fs::File::open(part).map_err(|source| OutputError::Io { path: part.to_path_buf(), source })?;
-        let mut columns = vec!["run".to_string(), "status".to_string()];
-        columns.extend(METRIC_NAMES.iter().cloned());
-        let df = ParquetReader::new(file).with_columns(Some(columns)).finish().map_err(parquet)?;
-        let runs: Vec<Option<u64>> = df.column("run").and_then(|c| Ok(c.u64()?.iter().collect())).map_err(parquet)?;
-        let statuses: Vec<String> = df
-            .column("status")
-            .and_then(|c| Ok(c.str()?.iter().map(|s| s.unwrap_or_default().to_string()).collect()))
-            .map_err(parquet)?;
-        let mut metrics = Vec::with_capacity(N_METRICS);
-        for m in METRIC_NAMES.iter() {
-            let c = df.column(m).and_then(|c| Ok(c.f64()?.iter().collect::<Vec<_>>())).map_err(parquet)?;
-            metrics.push(c);
-        }
-        let nc = self.controllers;
-        if !runs.len().is_multiple_of(nc) {
-            return Err(OutputError::Io {
-                path: part.to_path_buf(),
-                source: std::io::Error::other(format!(
-                    "{} rows is not a whole number of runs of {nc} controllers",
-                    runs.len()
-                )),
-            });
-        }
-        let mut sides = vec![Side::default(); nc];
-        for first in (0..runs.len()).step_by(nc) {
-            for (c, side) in sides.iter_mut().enumerate() {
-                let i = first + c;
-                debug_assert_eq!(runs[i], runs[first]);
-                status(c, &statuses[i]);
-                *side = Side { ok: statuses[i] == "ok", values: std::array::from_fn(|k| metrics[k][i]) };
+        let mut failed = None;
+        read_part_runs(part, self.controllers, |run, sides, statuses| {
+            for (c, s) in statuses.iter().enumerate() {
+                status(c, s);
             }
-            self.write_run(runs[first].unwrap_or_default(), &sides)?;
-        }
-        Ok(())
+            if failed.is_none()
+                && let Err(e) = self.write_run(run, sides)
+            {
+                failed = Some(e);
+            }
+        })?;
+        failed.map_or(Ok(()), Err)
     }
 
     /// Append one run: its sides in controller order.
@@ -124,6 +158,43 @@ impl Spool {
             }
             f(sides);
         }
+    }
+
+    /// The evidence of the confidence gates among `thresholds`: their tallies over the
+    /// spooled runs, and for a quantile gate the order statistic that is its bound
+    /// (`gates::BinomialForm::bound_rank`, selected exactly by `summary::order_statistics`).
+    pub fn gate_evidence(
+        &mut self,
+        controllers: &[&str],
+        thresholds: &[Threshold],
+        method: Method,
+    ) -> Result<(Tallies, Vec<Option<f64>>), OutputError> {
+        self.writer.flush().map_err(self.io())?;
+        let mut sides = vec![Side::default(); self.controllers];
+        let mut tallies = Tallies::new(thresholds, controllers, method);
+        let mut bounds = vec![None; thresholds.len()];
+        if thresholds.iter().all(|t| t.confidence.is_none()) {
+            return Ok((tallies, bounds));
+        }
+        self.scan(&mut sides, |s| tallies.add(s))?;
+        let mut requests = Vec::new();
+        let mut wanted = Vec::new();
+        for (i, t) in thresholds.iter().enumerate() {
+            let Some(form) = BinomialForm::of(t, method) else { continue };
+            if let (Some(rank), Some(column)) = (form.bound_rank(tallies.tallies[i].n), form.column(t, controllers)) {
+                requests.push((column, rank));
+                wanted.push(i);
+            }
+        }
+        if !requests.is_empty() {
+            let values = crate::summary::order_statistics(&requests, &mut |f: &mut dyn FnMut(&[Side])| {
+                self.scan(&mut sides, f)
+            })?;
+            for (i, v) in wanted.into_iter().zip(values) {
+                bounds[i] = Some(v);
+            }
+        }
+        Ok((tallies, bounds))
     }
 
     /// summary.parquet and (when both controllers flew) paired.parquet, from the spooled

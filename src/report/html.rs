@@ -17,7 +17,7 @@ const STYLE: &str = "body{font-family:'DejaVu Sans',Verdana,sans-serif;max-width
 h1{font-size:1.6em;margin-bottom:.2em}h2{font-size:1.25em;border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.8em}\
 table{border-collapse:collapse;margin:.6em 0;font-size:.88em}th,td{border:1px solid #ccc;padding:.25em .55em;text-align:left}\
 th{background:#f2f2f2}td.n{text-align:right;white-space:nowrap;font-variant-numeric:tabular-nums}\
-.pass{color:#0a6e2c;font-weight:bold}.fail{color:#b00020;font-weight:bold}\
+.pass{color:#0a6e2c;font-weight:bold}.fail{color:#b00020;font-weight:bold}.undecided{color:#9a5b00;font-weight:bold}\
 figure{margin:1.2em 0}figure img{width:100%;height:auto;border:1px solid #ddd}figcaption{font-size:.9em;color:#444}\
 pre{background:#f7f7f7;padding:.6em;overflow-x:auto;font-size:.85em}code{font-size:.95em}.aft{color:#0072b2}.pd{color:#d55e00}.scroll{overflow-x:auto;max-width:100%}";
 

@@ -224,11 +224,12 @@ fn estimates_line(sc: &Scenario, trace: &[TraceRow]) -> Option<String> {
 }
 
 /// The printed result of `prox-mc run`: per controller and error, the settled fraction
-/// with its Wilson interval and the settling-time and steady-peak quantiles; the effort;
+/// with its Wilson interval and the settling-time and steady-peak quantiles, each with its
+/// exact 95% order-statistic interval; the effort;
 /// the run statuses.
 pub fn run_table(campaign: &Campaign, summary: &crate::summary::SummaryTable) -> String {
     let mut out = String::from(
-        "| controller | error | band | settled [95% CI] | settle p50 [s] | settle p95 [s] | settle max [s] | steady peak p50 | steady peak p95 |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| controller | error | band | settled [95% CI] | settle p50 [95% CI] [s] | settle p95 [95% CI] [s] | settle max [s] | steady peak p50 [95% CI] | steady peak p95 [95% CI] |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     let b = &campaign.sim.bands;
     let bands = [b.q_e, b.w_e_rad_s, b.r_e_m, b.v_e_m_s];
@@ -237,7 +238,20 @@ pub fn run_table(campaign: &Campaign, summary: &crate::summary::SummaryTable) ->
         Some(v) => format!("{v:.2}"),
         None => "-".to_string(),
     };
-    let val = |v: Option<f64>| v.map(sci).unwrap_or_else(|| "-".into());
+    let val = |v: Option<f64>| match v {
+        Some(v) if v.is_infinite() => if v > 0.0 { "inf" } else { "-inf" }.to_string(),
+        Some(v) => sci(v),
+        None => "-".into(),
+    };
+    // a quantile with its exact 95% order-statistic interval (summary.parquet's
+    // `<stat>_lo95`, `<stat>_hi95`), each number written by `form`
+    let ci = |c: &str, m: &str, stat: &str, form: &dyn Fn(Option<f64>) -> String| -> String {
+        let g = |s: &str| summary.get(c, m, s);
+        match g(stat) {
+            None => "-".into(),
+            v => format!("{} [{}, {}]", form(v), form(g(&format!("{stat}_lo95"))), form(g(&format!("{stat}_hi95")))),
+        }
+    };
     for spec in &campaign.controllers {
         let c = spec.kind().name();
         for (i, e) in crate::sim::ERROR_NAMES.iter().enumerate() {
@@ -251,17 +265,17 @@ pub fn run_table(campaign: &Campaign, summary: &crate::summary::SummaryTable) ->
                 100.0 * g(&settle, "settled_fraction").unwrap_or(0.0),
                 100.0 * g(&settle, "settled_lo95").unwrap_or(0.0),
                 100.0 * g(&settle, "settled_hi95").unwrap_or(0.0),
-                time(g(&settle, "p50")),
-                time(g(&settle, "p95")),
+                ci(c, &settle, "p50", &time),
+                ci(c, &settle, "p95", &time),
                 time(g(&settle, "max")),
-                val(g(&peak, "p50")),
-                val(g(&peak, "p95")),
+                ci(c, &peak, "p50", &val),
+                ci(c, &peak, "p95", &val),
             );
         }
     }
     for spec in &campaign.controllers {
         let c = spec.kind().name();
-        let g = |m: &str, s: &str| summary.get(c, m, s).map(sci).unwrap_or_else(|| "-".into());
+        let g = |m: &str, s: &str| ci(c, m, s, &val);
         let ok = summary.get(c, "force_peak_n", "ok_count").unwrap_or(0.0);
         let n = summary.get(c, "force_peak_n", "count").unwrap_or(0.0);
         out += &format!(
@@ -277,14 +291,14 @@ pub fn run_table(campaign: &Campaign, summary: &crate::summary::SummaryTable) ->
             let f = |s: &str| summary.get(c, m, s).map_or(f64::NAN, |v| 100.0 * v);
             format!("{:.1}% [{:.1}, {:.1}]", f("clear_fraction"), f("clear_lo95"), f("clear_hi95"))
         };
-        let metres = |s: &str| summary.get(c, "min_separation_m", s).map_or("-".into(), |v| format!("{v:.3}"));
+        let metres = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
         out += &format!(
             "\n{} approach: never inside the keep-out sphere in {} of runs, never outside the corridor there in {}; closest approach p05 {} m, p50 {} m",
             spec.kind().label(),
             pct("keep_out_time_s"),
             pct("corridor_violation_time_s"),
-            metres("p05"),
-            metres("p50"),
+            ci(c, "min_separation_m", "p05", &metres),
+            ci(c, "min_separation_m", "p50", &metres),
         );
     }
     out += "\n";
@@ -332,12 +346,8 @@ pub fn run_outcome(o: &RunOutcome, out_dir: &Path) -> String {
     if !o.verdicts.is_empty() {
         out += "\n";
         out += &gates_table(&o.verdicts);
-        let failed = o.verdicts.iter().filter(|v| !v.passed).count();
-        out += &if failed == 0 {
-            format!("all {} gates passed\n", o.verdicts.len())
-        } else {
-            format!("{failed} of {} gates FAILED\n", o.verdicts.len())
-        };
+        out += &crate::gates::tally_line(&o.verdicts);
+        out += "\n";
     }
     out += &format!("\nwrote {}/\n", out_dir.display());
     out
@@ -454,10 +464,10 @@ fn gains_text(t: &TuneSpec, values: &[f64]) -> String {
 pub fn gates_table(verdicts: &[Verdict]) -> String {
     let mut out = String::new();
     let width = verdicts.iter().map(|v| v.threshold.label().len()).max().unwrap_or(4).max(4);
-    let _ = writeln!(out, "{:<6} {:<width$} value", "gate", "rule");
+    let mw = verdicts.iter().map(|v| v.mark().len() + 1).max().unwrap_or(6).max(6);
+    let _ = writeln!(out, "{:<mw$} {:<width$} value", "gate", "rule");
     for v in verdicts {
-        let mark = if v.passed { "PASS" } else { "FAIL" };
-        let _ = writeln!(out, "{mark:<6} {:<width$} {}", v.threshold.label(), crate::gates::show(v));
+        let _ = writeln!(out, "{:<mw$} {:<width$} {}", v.mark(), v.threshold.label(), crate::gates::show(v));
     }
     out
 }

@@ -49,7 +49,14 @@ fn figures(p: &mut Page, ran: &Ran, drawn: &[Drawn]) {
 fn verdicts_html(verdicts: &[Verdict]) -> String {
     let mut out = String::from("<table>\n<tr><th>gate</th><th>rule</th><th>value</th></tr>\n");
     for v in verdicts {
-        let (class, mark) = if v.passed { ("pass", "PASS") } else { ("fail", "FAIL") };
+        let class = if v.undecided() {
+            "undecided"
+        } else if v.passed {
+            "pass"
+        } else {
+            "fail"
+        };
+        let mark = v.mark();
         let _ = writeln!(
             out,
             "<tr><td class=\"{class}\">{mark}</td><td>{}</td><td class=\"n\">{}</td></tr>",
@@ -63,11 +70,7 @@ fn verdicts_html(verdicts: &[Verdict]) -> String {
         out,
         "<p class=\"{}\">{}</p>",
         if failed == 0 { "pass" } else { "fail" },
-        if failed == 0 {
-            format!("all {} gates passed", verdicts.len())
-        } else {
-            format!("{failed} of {} gates FAILED", verdicts.len())
-        }
+        crate::gates::tally_line(verdicts)
     );
     out
 }

@@ -73,7 +73,8 @@ pub fn score(t: &TuneSpec, sides: &[Side]) -> Score {
     let used = t.stats_used();
     let stats: Vec<Option<f64>> = used.iter().map(|s| table.get(name, &s.metric, &s.stat)).collect();
     let (objective, finite_terms) = objective_terms(t, &table);
-    let verdicts = gates::evaluate(&t.constraints, &table);
+    // constraints carry no confidence: their point estimates are gated
+    let verdicts = gates::evaluate(&t.constraints, &table, None, &[], crate::confidence::Method::Exact);
     Score { runs: sides.len() as u64, stats, objective, finite_terms, verdicts }
 }
 

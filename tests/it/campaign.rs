@@ -306,6 +306,18 @@ fn assert_paired_matches(runs: &DataFrame, paired: &DataFrame) {
                 better[row],
                 (!both_ok.is_empty() && ranked).then(|| wins as f64 / both_ok.len() as f64),
             ),
+            ("diff_p50_lo95", col("diff_p50_lo95")[row], order_interval(&d, 0.5).0),
+            ("diff_p50_hi95", col("diff_p50_hi95")[row], order_interval(&d, 0.5).1),
+            (
+                "aft_better_lo95",
+                col("aft_better_lo95")[row],
+                (!both_ok.is_empty() && ranked).then(|| clopper_pearson_by_sum(wins, both_ok.len()).0),
+            ),
+            (
+                "aft_better_hi95",
+                col("aft_better_hi95")[row],
+                (!both_ok.is_empty() && ranked).then(|| clopper_pearson_by_sum(wins, both_ok.len()).1),
+            ),
         ];
         for (name, got, want) in checks {
             assert!(close(got, want), "{m} {name}: paired.parquet has {got:?}, recomputed {want:?}");
@@ -700,7 +712,7 @@ fn check_prints_a_resolved_campaign_that_reparses_and_writes_nothing() {
         let parsed = prox_mc::config::parse_file(&text).unwrap_or_else(|e| panic!("{e:?}\n{text}"));
         assert_eq!((parsed.campaign.runs, parsed.campaign.seed), (runs, seed));
         let mut want = original.resolved.clone();
-        want.runs = runs;
+        want.runs = prox_mc::config::raw::RawRuns::Fixed(runs);
         want.seed = seed;
         assert_eq!(serde_json::to_value(&parsed.resolved).unwrap(), serde_json::to_value(&want).unwrap());
         assert_eq!(

@@ -204,30 +204,37 @@ fn usage_errors_exit_2_and_help_documents_the_exit_codes() {
     }
 }
 
-/// The README's robustness results are what `prox-mc run campaigns/robustness.yaml`
-/// prints (everything but the wall-time header and the output path), and the shipped
-/// gates pass: this is also the end-to-end run of the main job.
-#[test]
-fn readme_robustness_results_match_what_run_prints() {
+/// The README block `<!-- run:NAME -->` is what `prox-mc run campaigns/NAME.yaml` prints
+/// (everything but the wall-time header and the output path), with exit code `exit`.
+fn assert_readme_block_matches_run(name: &str, exit: i32) {
     let readme = read(&repo().join("README.md"));
-    let start = "<!-- run:robustness -->\n";
-    let begin = readme.find(start).expect("README lacks the robustness marker") + start.len();
+    let start = format!("<!-- run:{name} -->\n");
+    let begin = readme.find(&start).unwrap_or_else(|| panic!("README lacks the {name} marker")) + start.len();
     let end = begin + readme[begin..].find("<!-- /run -->").expect("closing marker");
     let body = readme[begin..end].trim().trim_start_matches("```text").trim_end_matches("```").trim();
     let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("robustness");
-    let run = prox_mc(&["run", "campaigns/robustness.yaml", "--quiet", "--out", out.to_str().unwrap()]);
+    let out = tmp.path().join(name);
+    let file = format!("campaigns/{name}.yaml");
+    let run = prox_mc(&["run", &file, "--quiet", "--out", out.to_str().unwrap()]);
     let stdout = String::from_utf8_lossy(&run.stdout);
-    assert_eq!(
-        run.status.code(),
-        Some(0),
-        "the shipped gates must pass: {stdout}{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    assert!(
-        stdout.contains(body),
-        "README robustness results are stale: rerun `prox-mc run campaigns/robustness.yaml`\n{stdout}"
-    );
+    assert_eq!(run.status.code(), Some(exit), "{name}: {stdout}{}", String::from_utf8_lossy(&run.stderr));
+    assert!(stdout.contains(body), "README {name} results are stale: rerun `prox-mc run {file}`\n{stdout}");
+}
+
+/// The README's robustness results are what `prox-mc run campaigns/robustness.yaml`
+/// prints, and the shipped gates pass: this is also the end-to-end run of the main job.
+#[test]
+fn readme_robustness_results_match_what_run_prints() {
+    assert_readme_block_matches_run("robustness", 0);
+}
+
+/// The README's confidence-gate results (issue 18): the campaign that stops when its
+/// gates are decided passes, and the one with a gate at its boundary is UNDECIDED and
+/// fails.
+#[test]
+fn readme_confidence_results_match_what_run_prints() {
+    assert_readme_block_matches_run("robustness_decided", 0);
+    assert_readme_block_matches_run("robustness_near_boundary", 1);
 }
 
 #[test]

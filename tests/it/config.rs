@@ -395,14 +395,32 @@ fn the_shipped_schema_files_are_current() {
 #[test]
 fn the_schema_states_the_rules_of_check() {
     let schema = prox_mc::config::schema::campaign();
-    assert_eq!(schema["properties"]["runs"]["minimum"], 1);
-    assert_eq!(schema["properties"]["runs"]["maximum"], config::MAX_RUNS);
+    let fixed_runs = &schema["$defs"]["RawRuns"]["anyOf"][0];
+    assert_eq!(
+        (&fixed_runs["minimum"], &fixed_runs["maximum"]),
+        (&serde_json::json!(1), &serde_json::json!(config::MAX_RUNS))
+    );
+    // runs: {max, until}: max holds at least one chunk, and both keys are required
+    let until = &schema["$defs"]["RawRunsUntil"];
+    assert_eq!(until["properties"]["max"]["minimum"], prox_mc::campaign::CHUNK_RUNS);
+    assert_eq!(until["required"], serde_json::json!(["max", "until"]));
     let gate = &schema["$defs"]["RawThreshold"];
     let metrics: Vec<&str> =
         gate["properties"]["metric"]["enum"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
     assert_eq!(metrics, prox_mc::sim::METRIC_NAMES.iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(gate["properties"]["stat"]["enum"].as_array().unwrap().len(), prox_mc::summary::STAT_NAMES.len());
     assert_eq!(gate["oneOf"], serde_json::json!([{"required": ["max"]}, {"required": ["min"]}]));
+    // a confidence level strictly inside (0, 1), only on the statistics it applies to
+    for key in ["confidence", "coverage"] {
+        assert_eq!(gate["properties"][key]["exclusiveMinimum"], 0, "{key}");
+        assert_eq!(gate["properties"][key]["exclusiveMaximum"], 1, "{key}");
+    }
+    let on_confidence =
+        gate["allOf"].as_array().unwrap().iter().find(|c| c["if"] == serde_json::json!({"required": ["confidence"]}));
+    assert_eq!(
+        on_confidence.unwrap()["then"]["properties"]["stat"]["enum"],
+        serde_json::json!(prox_mc::gates::CONFIDENCE_STATS)
+    );
     // settled_* only of the settling times, clear_* only of the violation times.
     let only = |stat: &str| -> Vec<String> {
         let rule = gate["allOf"].as_array().unwrap().iter().find(|c| c["if"]["properties"]["stat"]["const"] == stat);

@@ -2,6 +2,7 @@ mod campaign;
 mod cli;
 mod closed_loop;
 mod common;
+mod confidence;
 mod config;
 mod durable;
 mod figures;

@@ -311,8 +311,9 @@ fn scored(objective: f64, feasible: bool, n_stats: usize) -> Score {
         metric: "force_peak_n".into(),
         stat: "max".into(),
         bound: prox_mc::gates::Bound::Max(1.0),
+        confidence: None,
     };
-    let verdicts = vec![Verdict { threshold: t, value: Some(0.0), passed: feasible, note: None }];
+    let verdicts = vec![Verdict { threshold: t, value: Some(0.0), passed: feasible, note: None, confident: None }];
     Score { runs: 1, stats: vec![Some(objective); n_stats], objective, finite_terms: (1, objective), verdicts }
 }
 
