@@ -84,6 +84,11 @@ fn check_tune(file: &Path, runs: Option<u64>, seed: Option<u64>) -> Result<TuneC
         .map_err(|e| Error::Internal(format!("cannot print the resolved tune file: {e}")))?;
     let list = candidates(&tune.tune);
     let skipped = list.iter().filter(|c| c.skipped.is_some()).count();
+    // CMA-ES draws its candidates as it goes: the base and every generation's
+    let candidates_count = match tune.tune.search {
+        crate::tune::Search::Cmaes(c) => list.len() + c.population * c.generations as usize,
+        _ => list.len(),
+    };
     let simulations = planned_simulations(&tune.tune, &list);
     // One simulation is one controller on one scenario: time the base campaign with only
     // the tuned controller.
@@ -93,7 +98,7 @@ fn check_tune(file: &Path, runs: Option<u64>, seed: Option<u64>) -> Result<TuneC
     let threads = rayon::current_num_threads();
     let estimate_s = simulation_s * simulations as f64 / threads.max(1) as f64;
     Ok(TuneCheck {
-        candidates: list.len(),
+        candidates: candidates_count,
         skipped,
         simulations,
         simulation_s,

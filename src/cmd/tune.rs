@@ -7,7 +7,7 @@ use crate::config;
 use crate::output::manifest::{MANIFEST_VERSION, Rung, TuneManifest};
 use crate::output::tune::{best_yaml, tune_frame, tune_runs_frame, tune_runs_schema};
 use crate::output::{OutputError, RunsLayout, RunsWriter};
-use crate::tune::{TuneOutcome, candidates, planned_simulations, search};
+use crate::tune::{Search, TuneOutcome, candidates, planned_simulations, search, search_cmaes};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -45,11 +45,18 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<Done<TuneOutcome>, Error>
     let mut writer =
         RunsWriter::create_with_schema(out.dir(), "tune_runs.parquet", schema, &identity)?.discard_on_drop();
     let mut items = 0;
-    let searched = search(tune, &candidates, &|n| progress.inc(n), |rows| {
+    let sink = |rows: &[(u32, crate::campaign::RunRow)]| {
         let (start, end) = (items, items + rows.len() as u64);
         items = end;
         writer.append_frame(tune_runs_frame(rows, &layout).map_err(parquet)?, start..end)
-    })?;
+    };
+    let (candidates, searched) = match tune.search {
+        Search::Cmaes(cm) => search_cmaes(tune, cm, candidates, &|n| progress.inc(n), sink)?,
+        _ => {
+            let searched = search(tune, &candidates, &|n| progress.inc(n), sink)?;
+            (candidates, searched)
+        }
+    };
     progress.finish_and_clear();
     let wall_s = t0.elapsed().as_secs_f64();
     out.clear_stale()?;
@@ -62,6 +69,7 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<Done<TuneOutcome>, Error>
         entries: searched.entries,
         rungs: searched.rungs,
         simulations: searched.simulations,
+        redraws: searched.redraws,
         wall_s,
     };
     out.frame("tune.parquet", tune_frame(&outcome))?;

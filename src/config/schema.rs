@@ -145,6 +145,15 @@ fn tighten_tune(s: &mut Value) {
         walk_key(&mut search, v, &mut |p| p.merge(json!({"minimum": 1, "maximum": MAX_CANDIDATES})));
     }
     *def(s, "RawSearch") = search;
+    // CMA-ES: a population of at least 2, one of generations and budget, a step in (0, 1].
+    let cmaes = def(s, "RawCmaes");
+    prop_of(cmaes, "population").merge(json!({"minimum": 2, "maximum": 10_000}));
+    prop_of(cmaes, "generations").merge(json!({"minimum": 1, "maximum": 100_000}));
+    prop_of(cmaes, "budget").merge(json!({"minimum": 1}));
+    prop_of(cmaes, "sigma0").merge(json!({"exclusiveMinimum": 0, "maximum": 1}));
+    cmaes.merge(json!({"oneOf": [{"required": ["generations"]}, {"required": ["budget"]}]}));
+    prop_of(def(s, "RawRescore"), "top").merge(json!({"minimum": 1}));
+    prop_of(def(s, "RawRescore"), "runs").merge(json!({"minimum": 2, "maximum": MAX_RUNS}));
 }
 
 /// A gate or a constraint: `metric` and `stat` are names of runs.parquet and

@@ -7,7 +7,7 @@ use super::{CampaignFile, ConfigError, FieldError, MAX_RUNS};
 use crate::control::ControllerKind;
 use crate::gates::{Bound, Threshold};
 use crate::summary::{StatRule, stat_rules};
-use crate::tune::{GainSpace, Search, StatRef, TuneSpec, linspace, logspace};
+use crate::tune::{CmaesSearch, GainSpace, Search, StatRef, TuneSpec, linspace, logspace};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -77,6 +77,42 @@ pub enum RawSearch {
     Random(u64),
     /// `n` candidates, every gain's range cut into `n` strata each hit exactly once
     LatinHypercube(u64),
+    /// the evolution strategy CMA-ES over the gains' ranges, generation after generation
+    Cmaes(RawCmaes),
+}
+
+/// `search: {cmaes: {...}}`: CMA-ES in the gains' ranges normalised to [0, 1] (log-scaled
+/// for `log_uniform` and `logspace`), every generation flown on the same scenarios.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawCmaes {
+    /// candidates per generation (lambda, at least 2) [default: 4 + floor(3 ln d) for d gains]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub population: Option<u64>,
+    /// generations to fly (give generations or budget)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub generations: Option<u64>,
+    /// most simulations (one candidate on one scenario) of the generations; the search
+    /// flies as many whole generations as fit (give generations or budget)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub budget: Option<u64>,
+    /// initial step size in the normalised [0, 1] coordinates [default: 0.3]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma0: Option<f64>,
+    /// re-score the best candidates on more scenarios before reporting
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rescore: Option<RawRescore>,
+}
+
+/// `rescore: {top: k, runs: N}`: the `k` best candidates fly runs up to `N` (a superset of
+/// the search's scenarios), and best.yaml is the best on those.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawRescore {
+    /// how many of the best candidates (at least 1)
+    pub top: u64,
+    /// scenarios they are re-scored on (more than the search's runs)
+    pub runs: u64,
 }
 
 /// The values a gain may take.
@@ -134,6 +170,59 @@ pub struct RawHalving {
     pub initial_runs: u64,
     /// the best 1/eta of a rung survive to eta times as many scenarios
     pub eta: u64,
+}
+
+/// Validate `search: {cmaes: ...}` over `dims` gains with `runs` scenarios per candidate.
+fn cmaes_search(e: &mut Errors, c: &RawCmaes, dims: usize, runs: u64) -> CmaesSearch {
+    let population = c.population.unwrap_or(crate::tune::CmaEs::default_population(dims.max(1)) as u64);
+    if !(2..=10_000).contains(&population) {
+        e.fail(
+            "search.cmaes.population",
+            population,
+            "must be between 2 and 10000 (CMA-ES recombines the better half of at least two)",
+        );
+    }
+    let generations = match (c.generations, c.budget) {
+        (Some(g), None) => g,
+        (None, Some(b)) => b / (population.max(1) * runs.max(1)),
+        (Some(_), Some(_)) => {
+            e.fail("search.cmaes", "generations and budget", "give one of generations and budget, not both");
+            0
+        }
+        (None, None) => {
+            e.fail("search.cmaes", "neither", "give generations or budget (simulations)");
+            0
+        }
+    };
+    if let Some(b) = c.budget
+        && generations == 0
+    {
+        e.fail(
+            "search.cmaes.budget",
+            b,
+            format!("holds no whole generation: one is population x runs = {} x {runs} simulations", population),
+        );
+    } else if c.generations.is_some() && !(1..=100_000).contains(&generations) {
+        e.fail("search.cmaes.generations", generations, "must be between 1 and 100000");
+    }
+    let sigma0 = c.sigma0.unwrap_or(0.3);
+    if !(sigma0 > 0.0 && sigma0 <= 1.0) {
+        e.fail("search.cmaes.sigma0", sigma0, "must be in (0, 1]: a step in the gains' ranges normalised to [0, 1]");
+    }
+    let rescore = c.rescore.as_ref().map(|r| {
+        if !(1..=population.max(1) * generations.max(1)).contains(&r.top) {
+            e.fail("search.cmaes.rescore.top", r.top, "must be at least 1 and at most the candidates of the search");
+        }
+        if !(runs + 1..=MAX_RUNS).contains(&r.runs) {
+            e.fail(
+                "search.cmaes.rescore.runs",
+                r.runs,
+                format!("must be more than the search's runs = {runs} (and at most {MAX_RUNS})"),
+            );
+        }
+        (r.top as usize, r.runs)
+    });
+    CmaesSearch { population: population as usize, generations, sigma0, rescore }
 }
 
 /// A tune file, validated: the engine's [`TuneSpec`], the file as parsed with every
@@ -284,11 +373,20 @@ fn validate(raw: RawTune, base_path: PathBuf, base: CampaignFile) -> Result<Tune
         e.fail("gains", "{}", "name at least one gain to search");
     }
     let grid = matches!(raw.search, RawSearch::Grid);
+    let cmaes = matches!(raw.search, RawSearch::Cmaes(_));
     let mut space = Vec::new();
     for name in names.iter().filter(|n| raw.gains.contains_key(**n)) {
         let field = format!("gains.{name}");
         let n = e.0.len();
         let s = match &raw.gains[*name] {
+            RawGainSpace::One(v) if cmaes => {
+                e.fail(&field, v, "a cmaes search takes a range: {uniform: {min, max}}, {log_uniform: {min, max}}, linspace, logspace or a list (its least and largest values)");
+                GainSpace::Values(vec![*v])
+            }
+            RawGainSpace::List(v) if cmaes => {
+                let (min, max) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(*x), b.max(*x)));
+                GainSpace::Uniform { min, max }
+            }
             RawGainSpace::One(v) => GainSpace::Values(vec![*v]),
             RawGainSpace::List(v) => {
                 if v.is_empty() {
@@ -298,6 +396,12 @@ fn validate(raw: RawTune, base_path: PathBuf, base: CampaignFile) -> Result<Tune
                     e.fail(&field, v, "lists a value twice (each candidate is flown once)");
                 }
                 GainSpace::Values(v.clone())
+            }
+            RawGainSpace::Form(RawGainForm::Linspace(min, max, _)) if cmaes => {
+                GainSpace::Uniform { min: *min, max: *max }
+            }
+            RawGainSpace::Form(RawGainForm::Logspace(min, max, _)) if cmaes => {
+                GainSpace::LogUniform { min: *min, max: *max }
             }
             RawGainSpace::Form(RawGainForm::Linspace(min, max, n))
             | RawGainSpace::Form(RawGainForm::Logspace(min, max, n)) => {
@@ -353,6 +457,7 @@ fn validate(raw: RawTune, base_path: PathBuf, base: CampaignFile) -> Result<Tune
             }
             if matches!(raw.search, RawSearch::Random(_)) { Search::Random(n) } else { Search::LatinHypercube(n) }
         }
+        RawSearch::Cmaes(ref c) => Search::Cmaes(cmaes_search(&mut e, c, space.len(), base.runs)),
     };
 
     let mut objective = Vec::new();
@@ -403,6 +508,9 @@ fn validate(raw: RawTune, base_path: PathBuf, base: CampaignFile) -> Result<Tune
             _ => None,
         }
     });
+    if cmaes && raw.halving.is_some() {
+        e.fail("halving", "given", "a cmaes search takes no halving: it scores every generation on the same runs (use search.cmaes.rescore to re-score the best on more)");
+    }
     let halving = raw.halving.as_ref().map(|h| {
         if !(1..=base.runs).contains(&h.initial_runs) {
             e.fail("halving.initial_runs", h.initial_runs, format!("must be between 1 and runs = {}", base.runs));

@@ -42,7 +42,7 @@ pub enum OutputError {
 pub const SCENARIO_YAML_HEADER: &str = "# yaml-language-server: $schema=campaign.schema.json\n# Run ";
 
 /// Every file name prox-mc writes into an output directory.
-pub const OUTPUT_FILES: [&str; 56] = [
+pub const OUTPUT_FILES: [&str; 58] = [
     "runs.parquet",
     "report.html",
     "sensitivity.parquet",
@@ -68,6 +68,8 @@ pub const OUTPUT_FILES: [&str; 56] = [
     "fig_tune_objective.svg",
     "fig_tune_pareto.png",
     "fig_tune_pareto.svg",
+    "fig_tune_progress.png",
+    "fig_tune_progress.svg",
     "fig_effort.png",
     "fig_effort.svg",
     "fig_estimates.png",

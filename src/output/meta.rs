@@ -93,6 +93,7 @@ pub fn describe(name: &str) -> (&'static str, String) {
         "t_s" => ("s", "time".into()),
         "is_base" => ("", "the candidate is the base campaign's own gains".into()),
         "rung" => ("-", "successive-halving rung the row was scored at".into()),
+        "generation" => ("-", "CMA-ES generation that drew the candidate (null: the base gains)".into()),
         "runs" => ("-", "scenarios the candidate was scored on".into()),
         "objective" => ("", "the weighted objective, minimised (units of its terms)".into()),
         "feasible" => ("", "every constraint held".into()),
@@ -283,6 +284,7 @@ mod tests {
         for k in [
             "candidate",
             "is_base",
+            "generation",
             "rung",
             "runs",
             "q_e_settle_s.p95",

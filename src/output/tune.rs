@@ -47,6 +47,13 @@ pub fn tune_frame(o: &TuneOutcome) -> PolarsResult<DataFrame> {
                 .collect::<Vec<Option<u64>>>(),
         ),
     ];
+    if matches!(t.search, crate::tune::Search::Cmaes(_)) {
+        // the CMA-ES generation that drew the candidate (null: the base campaign's gains)
+        cols.push(Column::new(
+            "generation".into(),
+            ids.iter().map(|&c| cand(c).generation).collect::<Vec<Option<u32>>>(),
+        ));
+    }
     for (k, (name, _)) in t.space.iter().enumerate() {
         cols.push(Column::new(name.as_str().into(), ids.iter().map(|&c| cand(c).values[k]).collect::<Vec<f64>>()));
     }

@@ -15,7 +15,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// The figure stems of `prox-mc tune` (each as .png and .svg).
-pub const TUNE_FIGURES: [&str; 2] = ["fig_tune_objective", "fig_tune_pareto"];
+pub const TUNE_FIGURES: [&str; 3] = ["fig_tune_objective", "fig_tune_pareto", "fig_tune_progress"];
 
 /// Viridis (perceptually uniform, colour-blind safe), by linear interpolation of nine
 /// of its stops; `t` in [0, 1], 0 dark purple (the lowest objective) to 1 yellow.
@@ -440,6 +440,101 @@ fn stat_unit(s: &StatRef) -> &'static str {
     }
 }
 
+/// CMA-ES progress: per generation, against the simulations spent so far, the best
+/// feasible objective yet and the generation's median (over its finite objectives), with
+/// the base gains' objective on the same scenarios as a dashed line.
+struct Progress<'a> {
+    o: &'a TuneOutcome,
+    rung: Rung<'a>,
+    /// (simulations spent after the generation, best so far, generation median)
+    points: Vec<(f64, Option<f64>, Option<f64>)>,
+    base: Option<f64>,
+}
+
+impl<'a> Progress<'a> {
+    fn of(o: &'a TuneOutcome, population: usize, generations: u64) -> Self {
+        let rung = Rung::of(o, 0);
+        let n = rung.scenarios as f64;
+        let base = rung.entries.iter().find(|e| o.candidates[e.candidate as usize].generation.is_none());
+        let mut spent = if base.is_some() { n } else { 0.0 };
+        let mut best = base.filter(|e| e.score.feasible()).map(|e| e.score.objective).filter(|v| v.is_finite());
+        let mut points = Vec::new();
+        for g in 0..generations as u32 {
+            let mut objectives: Vec<f64> = Vec::new();
+            for e in rung.entries.iter().filter(|e| o.candidates[e.candidate as usize].generation == Some(g)) {
+                let v = e.score.objective;
+                if v.is_finite() {
+                    objectives.push(v);
+                }
+                if e.score.feasible() && v.is_finite() && best.is_none_or(|b| v < b) {
+                    best = Some(v);
+                }
+            }
+            objectives.sort_by(f64::total_cmp);
+            let k = objectives.len();
+            let median = (k > 0).then(|| {
+                if k % 2 == 1 { objectives[k / 2] } else { 0.5 * (objectives[k / 2 - 1] + objectives[k / 2]) }
+            });
+            spent += population as f64 * n;
+            points.push((spent, best, median));
+        }
+        let base = base.map(|e| e.score.objective).filter(|v| v.is_finite());
+        Self { o, rung, points, base }
+    }
+}
+
+impl Figure for Progress<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<(), DB> {
+        root.fill(&WHITE)?;
+        let ys: Vec<f64> =
+            self.points.iter().flat_map(|p| [p.1, p.2]).flatten().chain(self.base).filter(|v| v.is_finite()).collect();
+        let (lo, hi) = ys.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+        let (lo, hi) = if lo.is_finite() { (lo, if hi > lo { hi } else { lo + 1.0 }) } else { (0.0, 1.0) };
+        let pad = 0.08 * (hi - lo);
+        let x_hi = self.points.last().map_or(1.0, |p| p.0) * 1.04;
+        let title = format!(
+            "{} CMA-ES: objective against simulations ({} scenarios per candidate; lower is better)",
+            self.o.tune.controller.label(),
+            self.rung.scenarios
+        );
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 24))
+            .margin(20)
+            .x_label_area_size(60)
+            .y_label_area_size(110)
+            .build_cartesian_2d(0.0..x_hi, (lo - pad)..(hi + pad))?;
+        chart
+            .configure_mesh()
+            .x_desc("simulations spent (one candidate on one scenario)")
+            .y_desc("objective [-]")
+            .label_style(("sans-serif", 18))
+            .axis_desc_style(("sans-serif", 22))
+            .draw()?;
+        let c = colour(self.o.tune.controller);
+        let best: Vec<(f64, f64)> = self.points.iter().filter_map(|p| p.1.map(|b| (p.0, b))).collect();
+        let median: Vec<(f64, f64)> = self.points.iter().filter_map(|p| p.2.map(|m| (p.0, m))).collect();
+        chart
+            .draw_series(LineSeries::new(best.clone(), c.stroke_width(3)))?
+            .label("best feasible so far")
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 30, y)], c.stroke_width(3)));
+        chart.draw_series(best.iter().map(|p| Circle::new(*p, 5, c.filled())))?;
+        let m = RGBColor(120, 120, 120);
+        chart
+            .draw_series(LineSeries::new(median.clone(), m.stroke_width(2)))?
+            .label("generation median")
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 30, y)], m.stroke_width(2)));
+        chart.draw_series(median.iter().map(|p| Cross::new(*p, 5, m.stroke_width(2))))?;
+        if let Some(b) = self.base {
+            let dashes = DashedLineSeries::new([(0.0, b), (x_hi, b)], 10, 6, BLACK.stroke_width(2));
+            chart
+                .draw_series(dashes)?
+                .label("base gains, same scenarios")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 30, y)], BLACK.stroke_width(2)));
+        }
+        legend(&mut chart, SeriesLabelPosition::UpperRight)
+    }
+}
+
 /// The axes of a grid search over two listed gains (sorted), which the heatmap draws.
 fn grid_axes(o: &TuneOutcome) -> Option<(Vec<f64>, Vec<f64>)> {
     let t = &o.tune;
@@ -484,6 +579,13 @@ pub fn tune_figures(dir: &OutputDir, o: &TuneOutcome) -> Result<Vec<Drawn>, Outp
             );
             drawn.push(write_figure(dir, TUNE_FIGURES[0], caption, &Parallel { o, rung })?);
         }
+    }
+    if let Search::Cmaes(c) = o.tune.search {
+        let caption = format!(
+            "CMA-ES progress: after each generation of {}, the best feasible objective so far and the generation's median, against the simulations spent (every candidate on the same scenarios); the base gains' objective dashed.",
+            c.population
+        );
+        drawn.push(write_figure(dir, TUNE_FIGURES[2], caption, &Progress::of(o, c.population, c.generations))?);
     }
     if let Some([a, b]) = &o.tune.pareto {
         let used = o.tune.stats_used();

@@ -368,7 +368,19 @@ pub fn tune_outcome(o: &TuneOutcome, out_dir: &Path) -> String {
         o.simulations,
         o.wall_s
     );
-    if o.rungs.len() > 1 {
+    if let crate::tune::Search::Cmaes(c) = t.search {
+        out += &format!(
+            "CMA-ES: {} generations of {} candidates{}, every one on the same {} scenarios; {} points drawn again (outside the ranges or breaking a gain condition)\n",
+            c.generations,
+            c.population,
+            if t.include_base { " and the base gains" } else { "" },
+            t.base.runs,
+            o.redraws
+        );
+        if let Some(&(n, k)) = o.rungs.get(1) {
+            out += &format!("re-scored: the best {k} on {n} scenarios (the final rung)\n");
+        }
+    } else if o.rungs.len() > 1 {
         let r: Vec<String> = o.rungs.iter().map(|(n, c)| format!("{c} x {n}")).collect();
         out += &format!("successive halving, candidates x scenarios per rung: {}\n", r.join(", "));
     }

@@ -22,12 +22,14 @@
 //!   both Pareto statistics, those no other candidate matches or beats in both and beats
 //!   in one (both are minimised).
 
+mod cmaes;
 mod score;
 mod search;
 mod space;
 mod spec;
 
+pub use cmaes::CmaEs;
 pub use score::{Entry, Score, judge, objective, pareto_front, rank, rungs, score};
-pub use search::{CHUNK_ITEMS, Searched, TuneOutcome, planned_simulations, search};
-pub use space::{Candidate, candidates, grid, latin_hypercube, linspace, logspace};
-pub use spec::{GainSpace, Search, StatRef, TuneSpec};
+pub use search::{CHUNK_ITEMS, MAX_REDRAWS, Searched, TuneOutcome, planned_simulations, search, search_cmaes};
+pub use space::{Candidate, base_values, candidate, candidates, grid, latin_hypercube, linspace, logspace};
+pub use spec::{CmaesSearch, GainSpace, Search, StatRef, TuneSpec};

@@ -42,6 +42,9 @@ pub struct Candidate {
     pub is_base: bool,
     /// why the candidate is not flown (Theorem 1 without `allow_unproven`, RK4 step)
     pub skipped: Option<String>,
+    /// the CMA-ES generation that drew it (0-based); `None` for the base candidate and the
+    /// other searches
+    pub generation: Option<u32>,
 }
 
 /// The candidates of a search, base first when `include_base` adds it; every candidate
@@ -59,13 +62,10 @@ pub fn candidates(t: &TuneSpec) -> Vec<Candidate> {
             })
             .collect(),
         Search::LatinHypercube(n) => latin_hypercube(t.search_seed, n, &t.space),
+        // drawn generation by generation (`search_cmaes`); only the base is known here
+        Search::Cmaes(_) => Vec::new(),
     };
-    let base = t.base_controller();
-    let base_values: Vec<f64> = t
-        .space
-        .iter()
-        .map(|(name, _)| base.named_gains().iter().find(|(g, _)| g == name).expect("validated gain").1)
-        .collect();
+    let base_values = base_values(t);
     let mut out: Vec<Vec<f64>> = Vec::new();
     if t.include_base {
         out.push(base_values.clone());
@@ -76,36 +76,47 @@ pub fn candidates(t: &TuneSpec) -> Vec<Candidate> {
             out.push(p);
         }
     }
-    out.into_iter()
-        .enumerate()
-        .map(|(id, values)| {
-            let mut spec = base;
-            for ((name, _), v) in t.space.iter().zip(&values) {
-                assert!(spec.set_gain(name, *v), "validated gain {name}");
-            }
-            let violations = spec.violations();
-            let mut reasons = Vec::new();
-            if !violations.is_empty() && !t.allow_unproven {
-                let list: Vec<String> = violations.iter().map(|v| v.to_string()).collect();
-                let what = match spec.kind() {
-                    ControllerKind::Aft => "breaks Theorem 1",
-                    ControllerKind::PdHinf => "breaks the PD-H-infinity gain conditions",
-                };
-                reasons.push(format!("{what}: {} (allow_unproven: true flies it)", list.join("; ")));
-            }
-            if let Some((limit, law)) = spec.max_stable_step()
-                && t.base.sim.step_s > limit
-            {
-                reasons.push(format!(
-                    "the RK4 step {} ms exceeds the stability limit {:.3} ms of {law}",
-                    t.base.sim.step_s * 1e3,
-                    limit * 1e3
-                ));
-            }
-            let skipped = (!reasons.is_empty()).then(|| reasons.join("; "));
-            Candidate { id: id as u32, is_base: values == base_values, values, spec, skipped }
-        })
+    out.into_iter().enumerate().map(|(id, values)| candidate(t, id as u32, values, &base_values, None)).collect()
+}
+
+/// The base campaign's values of the searched gains, in the order of `TuneSpec::space`.
+pub fn base_values(t: &TuneSpec) -> Vec<f64> {
+    let base = t.base_controller();
+    t.space
+        .iter()
+        .map(|(name, _)| base.named_gains().iter().find(|(g, _)| g == name).expect("validated gain").1)
         .collect()
+}
+
+/// Candidate `id` with the searched gains `values` (the others the base campaign's), and
+/// why it is not flown: Theorem 1 (or the PD-H-infinity conditions) without
+/// `allow_unproven`, or the RK4 step limit.
+pub fn candidate(t: &TuneSpec, id: u32, values: Vec<f64>, base_values: &[f64], generation: Option<u32>) -> Candidate {
+    let mut spec = t.base_controller();
+    for ((name, _), v) in t.space.iter().zip(&values) {
+        assert!(spec.set_gain(name, *v), "validated gain {name}");
+    }
+    let violations = spec.violations();
+    let mut reasons = Vec::new();
+    if !violations.is_empty() && !t.allow_unproven {
+        let list: Vec<String> = violations.iter().map(|v| v.to_string()).collect();
+        let what = match spec.kind() {
+            ControllerKind::Aft => "breaks Theorem 1",
+            ControllerKind::PdHinf => "breaks the PD-H-infinity gain conditions",
+        };
+        reasons.push(format!("{what}: {} (allow_unproven: true flies it)", list.join("; ")));
+    }
+    if let Some((limit, law)) = spec.max_stable_step()
+        && t.base.sim.step_s > limit
+    {
+        reasons.push(format!(
+            "the RK4 step {} ms exceeds the stability limit {:.3} ms of {law}",
+            t.base.sim.step_s * 1e3,
+            limit * 1e3
+        ));
+    }
+    let skipped = (!reasons.is_empty()).then(|| reasons.join("; "));
+    Candidate { id, is_base: values == base_values, values, spec, skipped, generation }
 }
 
 /// The cartesian product of the dimensions' values, the last dimension varying fastest.

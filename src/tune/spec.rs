@@ -79,6 +79,17 @@ pub enum GainSpace {
 }
 
 impl GainSpace {
+    /// The normalised coordinate in [0, 1] of `x` in a range (log for `LogUniform`),
+    /// clamped to it; `None` for a list.
+    pub fn unit(&self, x: f64) -> Option<f64> {
+        let u = match self {
+            Self::Values(_) => return None,
+            Self::Uniform { min, max } => (x - min) / (max - min),
+            Self::LogUniform { min, max } => (x.ln() - min.ln()) / (max.ln() - min.ln()),
+        };
+        Some(if u.is_nan() { 0.5 } else { u.clamp(0.0, 1.0) })
+    }
+
     /// The value at `u` in [0, 1): a list by index `floor(u n)`, a range by its
     /// (log-)uniform quantile.
     pub fn at(&self, u: f64) -> f64 {
@@ -96,4 +107,18 @@ pub enum Search {
     Grid,
     Random(u64),
     LatinHypercube(u64),
+    /// CMA-ES, generation after generation (`tune::search_cmaes`)
+    Cmaes(CmaesSearch),
+}
+
+/// A validated `search: {cmaes: ...}`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CmaesSearch {
+    /// candidates per generation (lambda)
+    pub population: usize,
+    pub generations: u64,
+    /// initial step size in the normalised coordinates
+    pub sigma0: f64,
+    /// (top k, runs): re-score the k best on more scenarios
+    pub rescore: Option<(usize, u64)>,
 }

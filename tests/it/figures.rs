@@ -293,14 +293,38 @@ const PARETO: &str = "objective: {r_e_steady_peak.p95: 1.0, force_impulse_ns.mea
 fn tune_draws_a_heatmap_for_two_grid_gains_and_the_pareto_front() {
     let (tmp, out) =
         tune_in(&format!("search: grid\ngains:\n  k2: [150.0, 300.0, 600.0]\n  alpha: [0.6, 0.7]\n{PARETO}"));
-    for stem in TUNE_FIGURES {
+    // the grid's figures (the progress figure is CMA-ES's)
+    let grid_figures = &TUNE_FIGURES[..2];
+    for stem in grid_figures {
         assert_png(&out.join(format!("{stem}.png")));
     }
+    assert!(!out.join("fig_tune_progress.png").exists(), "a grid draws no CMA-ES progress");
     // k2 = 300, alpha = 0.6 are the paper's: marked in both figures
     assert_svg(&out.join("fig_tune_objective.svg"), &["objective over k2 and alpha", "paper gains", "best"]);
     assert_svg(
         &out.join("fig_tune_pareto.svg"),
         &["Pareto front", "r_e_steady_peak.p95 [m]", "force_impulse_ns.mean [N s]", "paper gains"],
+    );
+    assert_report(&out, grid_figures, &["prox-mc tune", "tune.yaml", "Ranking"]);
+    drop(tmp);
+}
+
+/// CMA-ES draws its progress: best and median objective per generation against the
+/// simulations spent, with the base gains' line.
+#[test]
+fn tune_cmaes_draws_its_progress() {
+    let (tmp, out) = tune_in(&format!(
+        "search: {{cmaes: {{population: 4, generations: 3}}}}\ngains:\n  k2: {{log_uniform: {{min: 150.0, max: 600.0}}}}\n  alpha: {{uniform: {{min: 0.5, max: 0.7}}}}\n{PARETO}"
+    ));
+    assert_png(&out.join("fig_tune_progress.png"));
+    assert_svg(
+        &out.join("fig_tune_progress.svg"),
+        &[
+            "CMA-ES: objective against simulations",
+            "best feasible so far",
+            "generation median",
+            "base gains, same scenarios",
+        ],
     );
     assert_report(&out, &TUNE_FIGURES, &["prox-mc tune", "tune.yaml", "Ranking"]);
     drop(tmp);

@@ -213,7 +213,7 @@ fn best_yaml_pastes_into_a_campaign() {
 /// Invalid tune files: exit code 2, every problem named, nothing written.
 #[test]
 fn invalid_tune_files_exit_2_and_write_nothing() {
-    let cases: [(&str, &[&str]); 5] = [
+    let cases: [(&str, &[&str]); 8] = [
         (&format!("{GRID}colour: blue\n"), &["unknown field `colour`", "line"]),
         (
             "search: grid\ngains:\n  k9: [1.0]\nobjective: {r_e_steady_peak.p95: 1.0}\n",
@@ -230,6 +230,25 @@ fn invalid_tune_files_exit_2_and_write_nothing() {
         (
             "search: {random: 0}\ngains:\n  k2: {log_uniform: {min: 0.0, max: 2.0}}\nobjective: {}\n",
             &["search", "log_uniform needs min > 0", "objective"],
+        ),
+        // CMA-ES (issue 19): bounds inverted, a population below 2, a budget of no generation
+        (
+            "search: {cmaes: {generations: 2}}\ngains:\n  k2: {uniform: {min: 2.0, max: 1.0}}\nobjective: {r_e_steady_peak.p95: 1.0}\n",
+            &["gains.k2", "needs finite min < max"],
+        ),
+        (
+            "search: {cmaes: {population: 1, generations: 2}}\ngains:\n  k2: {uniform: {min: 1.0, max: 2.0}}\nobjective: {r_e_steady_peak.p95: 1.0}\n",
+            &["search.cmaes.population", "must be between 2 and 10000"],
+        ),
+        (
+            "search: {cmaes: {population: 4, budget: 0}}\ngains:\n  k2: {uniform: {min: 1.0, max: 2.0}}\n  k1: 3.0\nobjective: {r_e_steady_peak.p95: 1.0}\nhalving: {initial_runs: 1, eta: 2}\n",
+            &[
+                "search.cmaes.budget",
+                "holds no whole generation",
+                "gains.k1",
+                "a cmaes search takes a range",
+                "halving",
+            ],
         ),
     ];
     for (body, needles) in cases {
@@ -403,4 +422,114 @@ fn check_validates_a_tune_file_and_writes_nothing() {
     let o = prox_mc(&["check", file.to_str().unwrap()], tmp.path());
     assert_eq!(o.status.code(), Some(2), "{}", stdout(&o));
     assert!(stderr(&o).contains("runs = 0: must be between 1 and"), "{}", stderr(&o));
+}
+
+/// A CMA-ES search of two gains, two generations of four on 8 scenarios, the best
+/// re-scored on 12.
+const CMAES: &str = "runs: 8\nsearch: {cmaes: {population: 4, generations: 2, rescore: {top: 1, runs: 12}}}\ngains:\n  k2: {log_uniform: {min: 150.0, max: 600.0}}\n  alpha: {uniform: {min: 0.5, max: 0.7}}\nobjective: {r_e_steady_peak.p95: 1.0, force_impulse_ns.mean: 0.001}\n";
+
+/// CMA-ES (issue 19): the same `search_seed` gives the same search bit for bit and
+/// another seed another one; every generation flies the same scenarios; tune.parquet has
+/// one row per candidate with its generation, plus the re-scored best on 12 scenarios;
+/// and best.yaml pasted into the base campaign flies, under `prox-mc run`, exactly the
+/// rows the search scored (common random numbers).
+#[test]
+fn cmaes_is_fixed_by_its_seed_and_its_best_reproduces_under_run() {
+    let (tmp, file) = setup(CMAES);
+    let (o, out) = tune(tmp.path(), &file, 0);
+    assert!(stdout(&o).contains("CMA-ES: 2 generations of 4 candidates and the base gains"), "{}", stdout(&o));
+    let again = tmp.path().join("again");
+    let o2 = prox_mc(&["tune", file.to_str().unwrap(), "--out", again.to_str().unwrap(), "--quiet"], tmp.path());
+    assert_eq!(o2.status.code(), Some(0));
+    for f in ["tune.parquet", "tune_runs.parquet", "best.yaml"] {
+        assert!(read_bytes(&out.join(f)) == read_bytes(&again.join(f)), "{f} differs between two runs of one seed");
+    }
+    let other = tmp.path().join("other.yaml");
+    std::fs::write(&other, read(&file) + "search_seed: 9\n").unwrap();
+    let out9 = tmp.path().join("out9");
+    let o9 = prox_mc(&["tune", other.to_str().unwrap(), "--out", out9.to_str().unwrap(), "--quiet"], tmp.path());
+    assert_eq!(o9.status.code(), Some(0), "{}", stderr(&o9));
+    let k2 = |dir: &Path| f64s(&read_parquet(&dir.join("tune.parquet")), "k2");
+    assert_ne!(k2(&out), k2(&out9), "another search_seed draws other candidates");
+
+    let table = read_parquet(&out.join("tune.parquet"));
+    let (cand, rung, generation) = (u32s(&table, "candidate"), u32s(&table, "rung"), u32s(&table, "generation"));
+    let rung0: Vec<usize> = (0..table.height()).filter(|&i| rung[i] == Some(0)).collect();
+    assert_eq!(rung0.len(), 1 + 2 * 4, "the base and two generations of four, one row each");
+    for g in 0..2u32 {
+        assert_eq!(rung0.iter().filter(|&&i| generation[i] == Some(g)).count(), 4, "generation {g}");
+    }
+    assert_eq!(generation[rung0[0]], None, "the base gains have no generation");
+    let runs = u64s_opt(&table, "runs");
+    assert!(rung0.iter().all(|&i| runs[i] == Some(8)), "every generation on the same 8 scenarios");
+    let best: Vec<usize> = (0..table.height()).filter(|&i| rung[i] == Some(1)).collect();
+    assert_eq!((best.len(), runs[best[0]]), (1, Some(12)), "the best re-scored on 12");
+    let best_id = cand[best[0]].unwrap();
+
+    // best.yaml in the base campaign, flown by `prox-mc run` on 12 runs
+    let base = read(&tmp.path().join("base.yaml"));
+    let best_yaml = read(&out.join("best.yaml"));
+    let indented: String = best_yaml.lines().filter(|l| !l.starts_with('#')).map(|l| format!("  {l}\n")).collect();
+    let start = base.find("  aft:").expect("the base flies aft");
+    let end = start + base[start..].find('\n').unwrap();
+    let campaign = format!("{}{}{}", &base[..start], indented.trim_end(), &base[end..]);
+    std::fs::write(tmp.path().join("best_campaign.yaml"), campaign).unwrap();
+    let run_out = tmp.path().join("run");
+    let o = prox_mc(
+        &["run", "best_campaign.yaml", "--runs", "12", "--out", run_out.to_str().unwrap(), "--quiet", "--no-plots"],
+        tmp.path(),
+    );
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
+    let tuned = read_parquet(&out.join("tune_runs.parquet"));
+    let flown = read_parquet(&run_out.join("runs.parquet"));
+    let mut mine: Vec<usize> = (0..tuned.height()).filter(|&i| u32s(&tuned, "candidate")[i] == Some(best_id)).collect();
+    mine.sort_by_key(|&i| u64s(&tuned, "run")[i]);
+    let aft: Vec<usize> = (0..flown.height()).filter(|&i| texts(&flown, "controller")[i] == "aft").collect();
+    assert_eq!(mine.len(), 12);
+    assert_eq!(aft.len(), 12);
+    for name in ["run", "status", "q_e_settle_s", "r_e_steady_peak", "force_impulse_ns", "force_peak_n"] {
+        let (a, b) = (tuned.column(name).unwrap(), flown.column(name).unwrap());
+        for (&i, &j) in mine.iter().zip(&aft) {
+            let (x, y) = (a.get(i).unwrap(), b.get(j).unwrap());
+            let same = match (x.extract::<f64>(), y.extract::<f64>()) {
+                (Some(x), Some(y)) => x.to_bits() == y.to_bits(),
+                _ => x == y,
+            };
+            assert!(same, "{name}, run {j}: tune {x:?}, run {y:?}");
+        }
+    }
+}
+
+/// CMA-ES draws again a point that breaks Theorem 1 (alpha >= 1 here, half the range), as
+/// the grid skips one: no flown candidate breaks it, and the redraws are counted.
+#[test]
+fn cmaes_draws_again_the_points_that_break_theorem_1() {
+    let body = CMAES.replace("alpha: {uniform: {min: 0.5, max: 0.7}}", "alpha: {uniform: {min: 0.8, max: 1.2}}");
+    let (tmp, file) = setup(&body);
+    let (o, out) = tune(tmp.path(), &file, 0);
+    let text = stdout(&o);
+    let redraws: u64 = text
+        .split("; ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(redraws > 0, "{text}");
+    let table = read_parquet(&out.join("tune.parquet"));
+    let (alpha, skipped) = (f64s(&table, "alpha"), texts_opt(&table, "skipped"));
+    for (a, s) in alpha.iter().zip(&skipped) {
+        assert!(a.unwrap() < 1.0 || s.is_some(), "a flown candidate has alpha {a:?}");
+    }
+}
+
+fn read_bytes(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap()
+}
+
+fn u64s_opt(df: &polars::prelude::DataFrame, name: &str) -> Vec<Option<u64>> {
+    df.column(name).unwrap().u64().unwrap().iter().collect()
+}
+
+fn texts_opt(df: &polars::prelude::DataFrame, name: &str) -> Vec<Option<String>> {
+    df.column(name).unwrap().str().unwrap().iter().map(|s| s.map(String::from)).collect()
 }
