@@ -213,32 +213,21 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
     let sequential = campaign.until_decided && opts.shard.is_none();
     let mut looks = sequential.then(|| Looks::new(campaign));
     let mut stopping = None;
-    if let Some(looks) = &mut looks {
-        for k in chunks.clone() {
-            if writer.has_part(k) {
-                let part = writer.part_path(k).ok_or_else(|| Error::Internal(format!("part {k} is not committed")))?;
-                crate::output::read_part_runs(&part, nc, |_, sides, _| looks.tallies.add(sides))?;
-            } else {
-                let (flown, stop_early) =
-                    fly_chunks(campaign, k..k + 1, &|n| progress.inc(n), stop, &busy_ns, |k, rows| {
-                        looks.add_rows(rows, nc);
-                        writer.write(k, chunk_runs(&(k..k + 1), campaign.runs), rows)?;
-                        write_record(&in_progress(&writer))
-                    })?;
-                flown_runs += flown;
-                if stop_early {
-                    stopped = true;
-                    break;
-                }
-            }
-            if let Some(record) = looks.look(k, chunks.end) {
-                stopping = Some(record);
-                break;
-            }
-        }
-    } else {
-        for range in missing_ranges(&chunks, |k| writer.has_part(k)) {
+    // with looks every chunk is its own range, those already on disk only read back
+    let ranges: Vec<std::ops::Range<u64>> = match looks {
+        Some(_) => chunks.clone().map(|k| k..k + 1).collect(),
+        None => missing_ranges(&chunks, |k| writer.has_part(k)),
+    };
+    for range in ranges {
+        let k = range.start;
+        if let (Some(looks), true) = (&mut looks, writer.has_part(k)) {
+            let part = writer.part_path(k).ok_or_else(|| Error::Internal(format!("part {k} is not committed")))?;
+            crate::output::read_part_runs(&part, nc, |_, sides, _| looks.tallies.add(sides))?;
+        } else {
             let (flown, stop_early) = fly_chunks(campaign, range, &|n| progress.inc(n), stop, &busy_ns, |k, rows| {
+                if let Some(looks) = &mut looks {
+                    looks.add_rows(rows, nc);
+                }
                 writer.write(k, chunk_runs(&(k..k + 1), campaign.runs), rows)?;
                 write_record(&in_progress(&writer))
             })?;
@@ -247,6 +236,10 @@ pub fn run(file: &Path, opts: &RunOptions) -> Result<Done<RunOutcome>, Error> {
                 stopped = true;
                 break;
             }
+        }
+        if let Some(record) = looks.as_mut().and_then(|l| l.look(k, chunks.end)) {
+            stopping = Some(record);
+            break;
         }
     }
     progress.finish_and_clear();

@@ -68,17 +68,8 @@ fn a_candidate_with_the_base_gains_reproduces_prox_mc_run_bit_for_bit() {
     let aft: Vec<usize> = (0..runs.height()).filter(|&i| texts(&runs, "controller")[i] == "aft").collect();
     assert_eq!(mine.len(), 8);
     assert_eq!(mine.len(), aft.len());
-    for name in runs.get_column_names() {
-        let (a, b) = (tuned.column(name).unwrap(), runs.column(name).unwrap());
-        for (&i, &j) in mine.iter().zip(&aft) {
-            let (x, y) = (a.get(i).unwrap(), b.get(j).unwrap());
-            let same = match (x.extract::<f64>(), y.extract::<f64>()) {
-                (Some(x), Some(y)) => x.to_bits() == y.to_bits(),
-                _ => x == y,
-            };
-            assert!(same, "{name}, run row {j}: tune {x:?}, run {y:?}");
-        }
-    }
+    let names: Vec<&str> = runs.get_column_names().into_iter().map(|n| n.as_str()).collect();
+    assert_rows_bit_equal(&tuned, &mine, &runs, &aft, &names);
 }
 
 /// Successive halving: rungs of 2, 4 and 8 scenarios for 4, 2 and 1 candidates; each
@@ -487,17 +478,8 @@ fn cmaes_is_fixed_by_its_seed_and_its_best_reproduces_under_run() {
     let aft: Vec<usize> = (0..flown.height()).filter(|&i| texts(&flown, "controller")[i] == "aft").collect();
     assert_eq!(mine.len(), 12);
     assert_eq!(aft.len(), 12);
-    for name in ["run", "status", "q_e_settle_s", "r_e_steady_peak", "force_impulse_ns", "force_peak_n"] {
-        let (a, b) = (tuned.column(name).unwrap(), flown.column(name).unwrap());
-        for (&i, &j) in mine.iter().zip(&aft) {
-            let (x, y) = (a.get(i).unwrap(), b.get(j).unwrap());
-            let same = match (x.extract::<f64>(), y.extract::<f64>()) {
-                (Some(x), Some(y)) => x.to_bits() == y.to_bits(),
-                _ => x == y,
-            };
-            assert!(same, "{name}, run {j}: tune {x:?}, run {y:?}");
-        }
-    }
+    let names = ["run", "status", "q_e_settle_s", "r_e_steady_peak", "force_impulse_ns", "force_peak_n"];
+    assert_rows_bit_equal(&tuned, &mine, &flown, &aft, &names);
 }
 
 /// CMA-ES draws again a point that breaks Theorem 1 (alpha >= 1 here, half the range), as
@@ -532,4 +514,26 @@ fn u64s_opt(df: &polars::prelude::DataFrame, name: &str) -> Vec<Option<u64>> {
 
 fn texts_opt(df: &polars::prelude::DataFrame, name: &str) -> Vec<Option<String>> {
     df.column(name).unwrap().str().unwrap().iter().map(|s| s.map(String::from)).collect()
+}
+
+/// Rows `mine` of tune_runs.parquet `tuned` equal rows `theirs` of runs.parquet `runs` in
+/// the columns `names`, floats bit for bit.
+fn assert_rows_bit_equal(
+    tuned: &polars::prelude::DataFrame,
+    mine: &[usize],
+    runs: &polars::prelude::DataFrame,
+    theirs: &[usize],
+    names: &[&str],
+) {
+    for name in names {
+        let (a, b) = (tuned.column(name).unwrap(), runs.column(name).unwrap());
+        for (&i, &j) in mine.iter().zip(theirs) {
+            let (x, y) = (a.get(i).unwrap(), b.get(j).unwrap());
+            let same = match (x.extract::<f64>(), y.extract::<f64>()) {
+                (Some(x), Some(y)) => x.to_bits() == y.to_bits(),
+                _ => x == y,
+            };
+            assert!(same, "{name}, run row {j}: tune {x:?}, run {y:?}");
+        }
+    }
 }
