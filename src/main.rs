@@ -100,7 +100,14 @@ enum Command {
     /// and write tune.parquet, tune_runs.parquet, best.yaml, manifest.json, the figures
     /// and report.html. Exit code 1 when no candidate is feasible.
     #[command(after_help = EXIT_CODES)]
-    Tune(RunArgs),
+    Tune {
+        #[command(flatten)]
+        args: RunArgs,
+        /// another tune's output directory (same base campaign, seed, objective and
+        /// constraints): the CMA-ES progress figure draws its best on the same scenarios
+        #[arg(long, value_name = "DIR")]
+        compare: Option<PathBuf>,
+    },
     /// Re-fly one run of a campaign from its keyed streams: print its metrics (equal to
     /// that run's rows of runs.parquet) and write its runs.parquet and trace.parquet.
     #[command(after_help = EXIT_CODES)]
@@ -192,7 +199,7 @@ impl RunArgs {
 
     fn tune_options(self) -> (PathBuf, cmd::tune::TuneOptions) {
         let Self { file, runs, seed, out, quiet, force, no_plots } = self;
-        (file, cmd::tune::TuneOptions { runs, seed, out, quiet, force, no_plots })
+        (file, cmd::tune::TuneOptions { runs, seed, out, quiet, force, no_plots, compare: None })
     }
 }
 
@@ -234,8 +241,9 @@ fn main() -> ExitCode {
         Command::Check { file, runs, seed } => {
             done(cmd::check::check(&file, runs, seed), |o| (cmd::check::report(o), true))
         }
-        Command::Tune(args) => {
-            let (file, opts) = args.tune_options();
+        Command::Tune { args, compare } => {
+            let (file, mut opts) = args.tune_options();
+            opts.compare = compare;
             done(cmd::tune::tune(&file, &opts), |d| (cmd::tune::report(d), d.outcome.best().is_some()))
         }
         Command::Replay { file, run, runs, controller, seed, out, force, as_yaml } => {

@@ -4,10 +4,11 @@
 use super::error::Error;
 use super::{Done, Outputs, progress_bar};
 use crate::config;
-use crate::output::manifest::{MANIFEST_VERSION, Rung, TuneManifest};
-use crate::output::tune::{best_yaml, tune_frame, tune_runs_frame, tune_runs_schema};
-use crate::output::{OutputError, RunsLayout, RunsWriter};
-use crate::tune::{Search, TuneOutcome, candidates, planned_simulations, search, search_cmaes};
+use crate::config::tune::RawSearch;
+use crate::output::manifest::{self, MANIFEST_VERSION, Rung, TuneManifest};
+use crate::output::tune::{best_on, best_yaml, tune_frame, tune_runs_frame, tune_runs_schema};
+use crate::output::{OutputError, RunsLayout, RunsWriter, sha256_file};
+use crate::tune::{Reference, Search, TuneOutcome, candidates, planned_simulations, search, search_cmaes};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -22,6 +23,9 @@ pub struct TuneOptions {
     pub force: bool,
     /// draw no figures (report.html is still written)
     pub no_plots: bool,
+    /// another search's output directory whose best, on the same scenarios, the CMA-ES
+    /// progress figure draws as a line
+    pub compare: Option<PathBuf>,
 }
 
 /// Validate, fly every candidate (with halving, rung by rung), score, rank, and write the
@@ -31,6 +35,7 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<Done<TuneOutcome>, Error>
     loaded.override_with(opts.runs, opts.seed)?;
     let tune = &loaded.tune;
     let out_dir = opts.out.clone().unwrap_or_else(|| super::default_out(&tune.name));
+    let reference = opts.compare.as_deref().map(|dir| reference(dir, &loaded, &out_dir)).transpose()?;
     let mut out = Outputs::prepare(&out_dir, opts.force)?;
     let t0 = Instant::now();
     let started = chrono::Utc::now();
@@ -71,6 +76,7 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<Done<TuneOutcome>, Error>
         simulations: searched.simulations,
         redraws: searched.redraws,
         wall_s,
+        reference,
     };
     out.frame("tune.parquet", tune_frame(&outcome))?;
     if let Some(best) = outcome.best() {
@@ -131,6 +137,88 @@ pub fn tune(file: &Path, opts: &TuneOptions) -> Result<Done<TuneOutcome>, Error>
     let dir = out.finish()?;
     writer.remove_parts()?;
     Ok(Done { outcome, out_dir: dir.path().to_path_buf() })
+}
+
+/// The best of the tune directory `dir` on this search's first-rung scenarios, refused
+/// (exit 2) unless `dir` holds a complete tune whose tune.parquet is the one its manifest
+/// recorded and which scored the same controller, base campaign (runs aside), seed,
+/// objective and constraints: only then are its objectives on the same scenarios.
+fn reference(dir: &Path, loaded: &config::tune::TuneFile, out_dir: &Path) -> Result<Reference, Error> {
+    let t = &loaded.tune;
+    let refuse = |rule: String| Error::refused("--compare", dir.display(), rule);
+    if !matches!(t.search, Search::Cmaes(_)) {
+        return Err(refuse("only a cmaes search draws the progress figure a reference is drawn in".into()));
+    }
+    if std::fs::canonicalize(dir).ok().is_some_and(|d| std::fs::canonicalize(out_dir).ok() == Some(d)) {
+        return Err(refuse("is also the output directory: compare with another search's directory".into()));
+    }
+    let m = manifest::read_tune(dir)
+        .map_err(refuse)?
+        .ok_or_else(|| refuse("holds no manifest.json: give the output directory of a finished prox-mc tune".into()))?;
+    let path = dir.join("tune.parquet");
+    let sha = sha256_file(&path).map_err(|e| refuse(format!("its tune.parquet cannot be read ({e})")))?;
+    let recorded = m.sha256.get("tune.parquet");
+    if recorded != Some(&sha) {
+        return Err(refuse(format!(
+            "its tune.parquet is not the one its manifest.json recorded (SHA-256 {sha}, recorded {}): it was changed or replaced after the search",
+            recorded.map_or("none", String::as_str)
+        )));
+    }
+    let runs = t.base.runs;
+    let same = |what: &str, theirs: String, ours: String| {
+        if theirs == ours {
+            Ok(())
+        } else {
+            Err(refuse(format!(
+                "it tuned another {what} ({theirs}; this search: {ours}), so its objectives do not compare with this search's"
+            )))
+        }
+    };
+    same("controller", m.controller.clone(), t.controller.name().to_string())?;
+    same("seed", m.seed.to_string(), t.base.seed.to_string())?;
+    same("objective", json(&m.tune.objective), json(&loaded.resolved.objective))?;
+    same("set of constraints", json(&m.tune.constraints), json(&loaded.resolved.constraints))?;
+    let (mut theirs, mut ours) = (m.base_campaign.clone(), loaded.base_resolved.clone());
+    theirs.runs = crate::config::raw::RawRuns::Fixed(runs);
+    ours.runs = crate::config::raw::RawRuns::Fixed(runs);
+    if json(&theirs) != json(&ours) {
+        return Err(refuse(format!(
+            "its base campaign ({}) is not this search's ({}) as resolved, so its scenarios are not the same",
+            m.base_file,
+            t.base_path.display()
+        )));
+    }
+    // its gains in this search's order, then any others by name
+    let mut gains: Vec<String> = m.tune.gains.keys().cloned().collect();
+    gains.sort_by_key(|g| t.space.iter().position(|(n, _)| n == g).unwrap_or(usize::MAX));
+    let best = best_on(&path, runs, &gains).map_err(|e| refuse(format!("its tune.parquet cannot be read ({e})")))?;
+    let (candidate, objective, values) = best.ok_or_else(|| {
+        let scored: Vec<String> = m.rungs.iter().map(|r| r.runs.to_string()).collect();
+        refuse(format!(
+            "it has no feasible candidate with a finite objective on {runs} scenarios, this search's first rung (its rungs: {} scenarios)",
+            scored.join(", ")
+        ))
+    })?;
+    let search = match m.tune.search {
+        RawSearch::Grid => "grid",
+        RawSearch::Random(_) => "random",
+        RawSearch::LatinHypercube(_) => "latin_hypercube",
+        RawSearch::Cmaes(_) => "cmaes",
+    };
+    Ok(Reference {
+        dir: dir.to_path_buf(),
+        search: search.into(),
+        candidate,
+        gains: gains.into_iter().zip(values).collect(),
+        objective,
+        runs,
+        simulations: m.simulations,
+    })
+}
+
+/// `v` as JSON text, to compare resolved records field by field.
+fn json<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_string(v).unwrap_or_default()
 }
 
 /// What `prox-mc tune` prints: the ranking, the Pareto front, the best gains and where

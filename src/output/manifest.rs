@@ -237,6 +237,21 @@ pub fn read(dir: &Path) -> Result<Option<Manifest>, String> {
     }))
 }
 
+/// The manifest.json of the tune directory `dir`: `None` when there is none; the reason
+/// when it cannot be trusted (not JSON, another manifest version, not a tune manifest).
+pub fn read_tune(dir: &Path) -> Result<Option<TuneManifest>, String> {
+    let path = dir.join("manifest.json");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(format!("its manifest.json cannot be read ({e})")),
+    };
+    check_version(&text, "manifest.json")?;
+    serde_json::from_str(&text).map(Some).map_err(|e| {
+        format!("its manifest.json is not that of a prox-mc tune (manifest version {MANIFEST_VERSION}): {e}")
+    })
+}
+
 /// manifest.json of `prox-mc tune`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -1,14 +1,42 @@
 //! The outputs of a gain search: tune.parquet, tune_runs.parquet and best.yaml.
 
+use super::OutputError;
 use super::frames::{RunsLayout, runs_frame};
 use crate::campaign::RunRow;
 use crate::control::ControllerSpec;
 use crate::tune::{Candidate, Entry, TuneOutcome};
 use polars::prelude::*;
+use std::path::Path;
 
 /// The tune_runs.parquet schema: `candidate`, then the runs.parquet columns.
 pub fn tune_runs_schema(layout: &RunsLayout) -> PolarsResult<Schema> {
     Ok(tune_runs_frame(&[], layout)?.schema().as_ref().clone())
+}
+
+/// The best feasible candidate of the tune.parquet at `path` among its rows scored on
+/// `runs` scenarios: (candidate, objective, the values of the columns `gains`), the lowest
+/// finite objective, ties to the lower candidate id; `None` when no row qualifies.
+pub fn best_on(path: &Path, runs: u64, gains: &[String]) -> Result<Option<(u32, f64, Vec<f64>)>, OutputError> {
+    let bad = |source| OutputError::Parquet { path: path.to_path_buf(), source };
+    let file = std::fs::File::open(path).map_err(|source| OutputError::Io { path: path.to_path_buf(), source })?;
+    let df = ParquetReader::new(file).finish().map_err(bad)?;
+    let candidate = df.column("candidate").and_then(|c| c.u32().cloned()).map_err(bad)?;
+    let scored = df.column("runs").and_then(|c| c.u64().cloned()).map_err(bad)?;
+    let objective = df.column("objective").and_then(|c| c.f64().cloned()).map_err(bad)?;
+    let feasible = df.column("feasible").and_then(|c| c.bool().cloned()).map_err(bad)?;
+    let values: Vec<Float64Chunked> =
+        gains.iter().map(|g| df.column(g).and_then(|c| c.f64().cloned())).collect::<Result<_, _>>().map_err(bad)?;
+    let mut best: Option<(u32, f64, usize)> = None;
+    for i in 0..df.height() {
+        let (Some(c), Some(v)) = (candidate.get(i), objective.get(i)) else { continue };
+        if scored.get(i) != Some(runs) || feasible.get(i) != Some(true) || !v.is_finite() {
+            continue;
+        }
+        if best.is_none_or(|(bc, bv, _)| v < bv || (v == bv && c < bc)) {
+            best = Some((c, v, i));
+        }
+    }
+    Ok(best.map(|(c, v, i)| (c, v, values.iter().map(|g| g.get(i).unwrap_or(f64::NAN)).collect())))
 }
 
 /// tune_runs.parquet rows: `candidate`, then the runs.parquet columns.

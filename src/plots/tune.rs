@@ -486,12 +486,22 @@ impl<'a> Progress<'a> {
 impl Figure for Progress<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<(), DB> {
         root.fill(&WHITE)?;
-        let ys: Vec<f64> =
-            self.points.iter().flat_map(|p| [p.1, p.2]).flatten().chain(self.base).filter(|v| v.is_finite()).collect();
+        let ys: Vec<f64> = self
+            .points
+            .iter()
+            .flat_map(|p| [p.1, p.2])
+            .flatten()
+            .chain(self.base)
+            .chain(self.o.reference.as_ref().map(|r| r.objective))
+            .filter(|v| v.is_finite())
+            .collect();
         let (lo, hi) = ys.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
         let (lo, hi) = if lo.is_finite() { (lo, if hi > lo { hi } else { lo + 1.0 }) } else { (0.0, 1.0) };
         let pad = 0.08 * (hi - lo);
-        let x_hi = self.points.last().map_or(1.0, |p| p.0) * 1.04;
+        // room above the lines for the legend (upper right)
+        let top = 0.3 * (hi - lo);
+        let reach = self.o.reference.as_ref().map_or(0.0, |r| r.simulations as f64);
+        let x_hi = self.points.last().map_or(1.0, |p| p.0).max(reach) * 1.04;
         let title = format!(
             "{} CMA-ES: objective against simulations ({} scenarios per candidate; lower is better)",
             self.o.tune.controller.label(),
@@ -502,10 +512,11 @@ impl Figure for Progress<'_> {
             .margin(20)
             .x_label_area_size(60)
             .y_label_area_size(110)
-            .build_cartesian_2d(0.0..x_hi, (lo - pad)..(hi + pad))?;
+            .build_cartesian_2d(0.0..x_hi, (lo - pad)..(hi + top))?;
         chart
             .configure_mesh()
             .x_desc("simulations spent (one candidate on one scenario)")
+            .x_label_formatter(&|x| format!("{x:.0}"))
             .y_desc("objective [-]")
             .label_style(("sans-serif", 18))
             .axis_desc_style(("sans-serif", 22))
@@ -530,6 +541,15 @@ impl Figure for Progress<'_> {
                 .draw_series(dashes)?
                 .label("base gains, same scenarios")
                 .legend(|(x, y)| PathElement::new([(x, y), (x + 30, y)], BLACK.stroke_width(2)));
+        }
+        if let Some(r) = &self.o.reference {
+            // the other search's best on the same scenarios, and where its budget ends
+            let g = RGBColor(213, 94, 0);
+            chart
+                .draw_series(LineSeries::new([(0.0, r.objective), (x_hi, r.objective)], g.stroke_width(3)))?
+                .label(format!("{} search best, same scenarios ({} simulations)", r.search, r.simulations))
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 30, y)], g.stroke_width(3)));
+            chart.draw_series(std::iter::once(TriangleMarker::new((reach, r.objective), 9, g.filled())))?;
         }
         legend(&mut chart, SeriesLabelPosition::UpperRight)
     }
@@ -582,8 +602,19 @@ pub fn tune_figures(dir: &OutputDir, o: &TuneOutcome) -> Result<Vec<Drawn>, Outp
     }
     if let Search::Cmaes(c) = o.tune.search {
         let caption = format!(
-            "CMA-ES progress: after each generation of {}, the best feasible objective so far and the generation's median, against the simulations spent (every candidate on the same scenarios); the base gains' objective dashed.",
-            c.population
+            "CMA-ES progress: after each generation of {}, the best feasible objective so far and the generation's median, against the simulations spent (every candidate on the same scenarios{}); the base gains' objective dashed{}.",
+            c.population,
+            c.rescore.map_or(String::new(), |(top, runs)| format!(
+                "; the re-scoring of the best {top} on {runs} scenarios after the search is not drawn"
+            )),
+            o.reference.as_ref().map_or(String::new(), |r| format!(
+                "; the best of the {} search in {} (candidate {}, {} simulations in all, triangle) on the same {} scenarios solid",
+                r.search,
+                r.dir.display(),
+                r.candidate,
+                r.simulations,
+                r.runs
+            ))
         );
         drawn.push(write_figure(dir, TUNE_FIGURES[2], caption, &Progress::of(o, c.population, c.generations))?);
     }

@@ -380,6 +380,25 @@ pub fn tune_outcome(o: &TuneOutcome, out_dir: &Path) -> String {
         if let Some(&(n, k)) = o.rungs.get(1) {
             out += &format!("re-scored: the best {k} on {n} scenarios (the final rung)\n");
         }
+        if let Some(r) = &o.reference {
+            let ours = o
+                .entries
+                .iter()
+                .filter(|e| e.rung == 0 && e.score.feasible() && e.score.objective.is_finite())
+                .map(|e| e.score.objective)
+                .min_by(f64::total_cmp);
+            out += &format!(
+                "compared with {} ({} search, {} simulations): its best, candidate {} {}, scores {} on the same {} scenarios; this search's best there {}\n",
+                r.dir.display(),
+                r.search,
+                r.simulations,
+                r.candidate,
+                r.gains.iter().map(|(g, v)| format!("{g}={}", sci(*v))).collect::<Vec<_>>().join(" "),
+                sci(r.objective),
+                r.runs,
+                ours.map_or("none (no feasible candidate)".to_string(), sci)
+            );
+        }
     } else if o.rungs.len() > 1 {
         let r: Vec<String> = o.rungs.iter().map(|(n, c)| format!("{c} x {n}")).collect();
         out += &format!("successive halving, candidates x scenarios per rung: {}\n", r.join(", "));

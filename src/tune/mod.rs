@@ -30,6 +30,8 @@ mod spec;
 
 pub use cmaes::CmaEs;
 pub use score::{Entry, Score, judge, objective, pareto_front, rank, rungs, score};
-pub use search::{CHUNK_ITEMS, MAX_REDRAWS, Searched, TuneOutcome, planned_simulations, search, search_cmaes};
+pub use search::{
+    CHUNK_ITEMS, MAX_REDRAWS, Reference, Searched, TuneOutcome, planned_simulations, search, search_cmaes,
+};
 pub use space::{Candidate, base_values, candidate, candidates, grid, latin_hypercube, linspace, logspace};
 pub use spec::{CmaesSearch, GainSpace, Search, StatRef, TuneSpec};

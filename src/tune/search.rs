@@ -25,6 +25,29 @@ pub struct TuneOutcome {
     /// CMA-ES: points drawn again (outside the ranges, or breaking a gain condition)
     pub redraws: u64,
     pub wall_s: f64,
+    /// `tune --compare DIR`: another search's best on the same scenarios, drawn as a line
+    pub reference: Option<Reference>,
+}
+
+/// The best candidate of another search (`tune --compare DIR`), read from its tune.parquet
+/// and checked to score on the same scenarios (base campaign, seed, controller, objective
+/// and constraints), so that its objective is comparable with this search's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reference {
+    /// the other search's output directory
+    pub dir: std::path::PathBuf,
+    /// its search: `grid`, `random`, `latin_hypercube` or `cmaes`
+    pub search: String,
+    /// its best feasible candidate on `runs` scenarios
+    pub candidate: u32,
+    /// that candidate's gains, by name
+    pub gains: Vec<(String, f64)>,
+    /// [-] its objective on runs `0..runs`
+    pub objective: f64,
+    /// scenarios it was scored on (this search's first rung)
+    pub runs: u64,
+    /// simulations the other search flew in all
+    pub simulations: u64,
 }
 
 impl TuneOutcome {

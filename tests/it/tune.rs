@@ -537,3 +537,105 @@ fn assert_rows_bit_equal(
         }
     }
 }
+
+/// CMA-ES points that break Theorem 1 however often they are drawn (alpha >= 1 over the
+/// whole range) are drawn again MAX_REDRAWS times each, then clamped into the ranges and,
+/// still breaking it, recorded as skipped (as the grid skips) and ranked last: nothing of
+/// them is flown, and the base gains stay the best.
+#[test]
+fn cmaes_skips_points_that_break_theorem_1_after_every_redraw() {
+    let body = CMAES.replace("alpha: {uniform: {min: 0.5, max: 0.7}}", "alpha: {uniform: {min: 1.0, max: 1.2}}");
+    let (tmp, file) = setup(&body);
+    let (o, out) = tune(tmp.path(), &file, 0);
+    let text = stdout(&o);
+    let points = 2 * 4;
+    let expected = format!("; {} points drawn again", points * prox_mc::tune::MAX_REDRAWS);
+    assert!(text.contains(&expected), "every point drawn again {} times:\n{text}", prox_mc::tune::MAX_REDRAWS);
+    let table = read_parquet(&out.join("tune.parquet"));
+    let (generation, skipped, alpha) =
+        (u32s(&table, "generation"), texts_opt(&table, "skipped"), f64s(&table, "alpha"));
+    let drawn: Vec<usize> = (0..table.height()).filter(|&i| generation[i].is_some()).collect();
+    assert_eq!(drawn.len(), points as usize, "one row per drawn point");
+    for &i in &drawn {
+        let a = alpha[i].unwrap();
+        assert!((1.0..=1.2).contains(&a), "a repaired point is clamped into the range: alpha {a}");
+        let reason = skipped[i].as_deref().unwrap_or_else(|| panic!("candidate row {i} flown with alpha {a}"));
+        assert!(reason.contains("alpha"), "{reason}");
+        assert_eq!(u32s(&table, "rank")[i], None, "a skipped point has no rank");
+    }
+    let runs = read_parquet(&out.join("tune_runs.parquet"));
+    assert!(u32s(&runs, "candidate").iter().all(|c| *c == Some(0)), "only the base gains flew");
+    assert!(text.contains("best: candidate 0 "), "{text}");
+}
+
+/// `tune --compare DIR` (issue 19): the CMA-ES progress figure and the printed result
+/// carry the best of a grid search on the same scenarios, recomputed here from the grid's
+/// own tune.parquet; the search's outputs are those of the same search without it; and a
+/// reference that is not on the same scenarios, or was altered, is refused with exit 2
+/// before anything is written.
+#[test]
+fn cmaes_compares_with_a_grid_search_on_the_same_scenarios() {
+    let grid = format!("runs: 8\n{}", GRID.replace("  alpha: [0.6, 0.7]\n", "  alpha: [0.5, 0.6, 0.7]\n"));
+    let grid = grid.replace("  k2: [150.0, 300.0]\n", "  k2: [150.0, 300.0, 600.0]\n");
+    let (tmp, grid_file) = setup(&grid);
+    let (_, grid_out) = tune(tmp.path(), &grid_file, 0);
+    let cm_file = tmp.path().join("cmaes.yaml");
+    let header = "name: c\nbase: base.yaml\ncontroller: aft\n";
+    std::fs::write(&cm_file, format!("{header}{CMAES}")).unwrap();
+    let plain = tmp.path().join("plain");
+    let o = prox_mc(&["tune", "cmaes.yaml", "--out", "plain", "--quiet"], tmp.path());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = prox_mc(&["tune", "cmaes.yaml", "--out", "cmp", "--quiet", "--compare", "out"], tmp.path());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let cmp = tmp.path().join("cmp");
+    for f in ["tune.parquet", "tune_runs.parquet", "best.yaml"] {
+        assert!(read_bytes(&plain.join(f)) == read_bytes(&cmp.join(f)), "--compare changed {f}");
+    }
+
+    // the grid's best on its 8 scenarios, from its tune.parquet
+    let g = read_parquet(&grid_out.join("tune.parquet"));
+    let (obj, feasible, cand) = (f64s(&g, "objective"), bools(&g, "feasible"), u32s(&g, "candidate"));
+    let best = (0..g.height())
+        .filter(|&i| feasible[i] == Some(true))
+        .min_by(|&a, &b| obj[a].unwrap().total_cmp(&obj[b].unwrap()))
+        .unwrap();
+    let text = stdout(&o);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("compared with out (grid search, 72 simulations)"))
+        .unwrap_or_else(|| panic!("{text}"));
+    let want = format!("its best, candidate {} ", cand[best].unwrap());
+    assert!(line.contains(&want), "{line}");
+    assert!(line.contains(&format!("scores {:.3} on the same 8 scenarios", obj[best].unwrap())), "{line}");
+    let svg = read(&cmp.join("fig_tune_progress.svg"));
+    assert!(svg.contains("grid search best, same scenarios (72 simulations)"), "the figure draws the grid's line");
+    let report = read(&cmp.join("report.html"));
+    assert!(report.contains("the best of the grid search in out"), "the caption names the reference");
+
+    // refusals: exit 2, the flag and the rule, nothing written
+    let tampered = tmp.path().join("tampered");
+    std::fs::create_dir(&tampered).unwrap();
+    for f in ["tune.parquet", "manifest.json"] {
+        std::fs::copy(grid_out.join(f), tampered.join(f)).unwrap();
+    }
+    let mut bytes = read_bytes(&tampered.join("tune.parquet"));
+    bytes.push(0);
+    std::fs::write(tampered.join("tune.parquet"), bytes).unwrap();
+    std::fs::write(tmp.path().join("other_objective.yaml"), format!("{header}{}", CMAES.replace("0.001", "0.002")))
+        .unwrap();
+    std::fs::write(tmp.path().join("other_runs.yaml"), format!("{header}{}", CMAES.replace("runs: 8\n", "runs: 6\n")))
+        .unwrap();
+    for (file, dir, rule) in [
+        ("tune.yaml", "out", "only a cmaes search draws the progress figure"),
+        ("cmaes.yaml", "tampered", "its tune.parquet is not the one its manifest.json recorded"),
+        ("cmaes.yaml", ".", "holds no manifest.json"),
+        ("other_objective.yaml", "out", "it tuned another objective"),
+        ("other_runs.yaml", "out", "no feasible candidate with a finite objective on 6 scenarios"),
+    ] {
+        let o = prox_mc(&["tune", file, "--out", "refused", "--quiet", "--compare", dir], tmp.path());
+        assert_eq!(o.status.code(), Some(2), "{file} --compare {dir}: {}", stderr(&o));
+        assert!(stderr(&o).contains(&format!("--compare {dir}: ")), "{}", stderr(&o));
+        assert!(stderr(&o).contains(rule), "{file} --compare {dir}: {}", stderr(&o));
+        assert!(!tmp.path().join("refused").exists(), "{file} --compare {dir} wrote output");
+    }
+}
