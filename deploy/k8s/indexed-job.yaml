@@ -27,6 +27,7 @@ spec:
       - action: Ignore           # a preemption or eviction does not use up the retries
         onPodConditions:
           - type: DisruptionTarget
+            status: "True"       # required by the Job API schema up to 1.34
   template:
     spec:
       restartPolicy: Never

@@ -3,6 +3,19 @@
 # (N = the array size). Every attempt runs the same command, `prox-mc run --resume`,
 # which starts the shard, continues it after a preemption or a time limit, or does
 # nothing if it is complete (and refuses, exit 2, if the campaign file changed since).
+#
+# Signals (tests/slurm/run.sh runs each under a one-node Slurm):
+# - 120 s before the time limit Slurm sends SIGUSR1 to this shell (--signal=B:USR1@120).
+#   It passes SIGTERM to prox-mc, which keeps what is complete and exits 5, and requeues
+#   the task, which resumes its shard. By hand: scancel --batch --signal=USR1 JOB_K.
+# - A preemption (PreemptMode=REQUEUE) or `scontrol requeue` sends SIGTERM: prox-mc
+#   keeps what is complete and exits 5, and Slurm itself requeues the task (--requeue).
+# - `scancel` sends SIGTERM too: prox-mc keeps what is complete and the task stays
+#   cancelled; `--resume` (or submitting the array again) continues it later. The
+#   warning is USR1, not TERM, so that a cancel does not put the task back in the queue.
+# A plain `scancel --signal=TERM` reaches neither this shell nor prox-mc (Slurm sends it
+# to job steps, and this script runs none): use --batch or --full.
+#
 # Merge the shards when every task has finished:
 #
 #   jid=$(sbatch --parsable deploy/slurm/campaign.sbatch)
@@ -20,7 +33,7 @@
 #SBATCH --cpus-per-task=8
 #SBATCH --mem=1G
 #SBATCH --time=12:00:00
-#SBATCH --signal=B:TERM@120
+#SBATCH --signal=B:USR1@120
 #SBATCH --requeue
 #SBATCH --open-mode=append
 #SBATCH --output=prox-mc-%A_%a.log
@@ -35,10 +48,15 @@ n="${SLURM_ARRAY_TASK_COUNT:?run this under sbatch}"
 dir="$out/shard-$k-of-$n"
 export RAYON_NUM_THREADS="${SLURM_CPUS_PER_TASK:-1}"
 
-# prox-mc runs in the background so that this shell can pass Slurm's early SIGTERM
-# (--signal=B:TERM@120) on: prox-mc then keeps what is complete and exits 5.
+# prox-mc runs in the background so that this shell can pass Slurm's early warning
+# (SIGUSR1, --signal=B:USR1@120) on as SIGTERM: prox-mc then keeps what is complete and
+# exits 5. SIGTERM itself (scancel, preemption) reaches prox-mc from Slurm directly and is
+# passed on too (for `scancel --batch --signal=TERM`); a second SIGTERM makes prox-mc exit
+# 5 at once, keeping every committed chunk.
 "$bin" run "$campaign" --shard "$k/$n" --out "$dir" --quiet --resume &
 pid=$!
+requeue=0
+trap 'requeue=1; kill -TERM "$pid" 2>/dev/null' USR1
 trap 'kill -TERM "$pid" 2>/dev/null' TERM INT
 code=0
 wait "$pid" || code=$?
@@ -48,9 +66,11 @@ while kill -0 "$pid" 2>/dev/null; do # wait returned for the trapped signal
 done
 case "$code" in
   0 | 1) exit 0 ;; # done; gates are judged on the merged result, not on a slice
-  5)               # interrupted: put the task back in the queue; it resumes
-    if [ -n "${SLURM_JOB_ID:-}" ] && command -v scontrol >/dev/null; then
-      scontrol requeue "${SLURM_ARRAY_JOB_ID:-$SLURM_JOB_ID}_${k}"
+  5)               # interrupted: what is complete is kept
+    if [ "$requeue" = 1 ] && [ -n "${SLURM_JOB_ID:-}" ]; then
+      # the time limit is near: back in the queue, to resume the shard
+      scontrol requeue "${SLURM_ARRAY_JOB_ID:-$SLURM_JOB_ID}_${k}" \
+        || echo "prox-mc task $k: scontrol requeue failed; resubmit the array to resume" >&2
     fi
     exit 5 ;;
   *) exit "$code" ;;

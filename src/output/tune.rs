@@ -1,6 +1,5 @@
 //! The outputs of a gain search: tune.parquet, tune_runs.parquet and best.yaml.
 
-use super::OutputError;
 use super::frames::{RunsLayout, runs_frame};
 use crate::campaign::RunRow;
 use crate::control::ControllerSpec;
@@ -16,16 +15,14 @@ pub fn tune_runs_schema(layout: &RunsLayout) -> PolarsResult<Schema> {
 /// The best feasible candidate of the tune.parquet at `path` among its rows scored on
 /// `runs` scenarios: (candidate, objective, the values of the columns `gains`), the lowest
 /// finite objective, ties to the lower candidate id; `None` when no row qualifies.
-pub fn best_on(path: &Path, runs: u64, gains: &[String]) -> Result<Option<(u32, f64, Vec<f64>)>, OutputError> {
-    let bad = |source| OutputError::Parquet { path: path.to_path_buf(), source };
-    let file = std::fs::File::open(path).map_err(|source| OutputError::Io { path: path.to_path_buf(), source })?;
-    let df = ParquetReader::new(file).finish().map_err(bad)?;
-    let candidate = df.column("candidate").and_then(|c| c.u32().cloned()).map_err(bad)?;
-    let scored = df.column("runs").and_then(|c| c.u64().cloned()).map_err(bad)?;
-    let objective = df.column("objective").and_then(|c| c.f64().cloned()).map_err(bad)?;
-    let feasible = df.column("feasible").and_then(|c| c.bool().cloned()).map_err(bad)?;
+pub fn best_on(path: &Path, runs: u64, gains: &[String]) -> PolarsResult<Option<(u32, f64, Vec<f64>)>> {
+    let df = ParquetReader::new(std::fs::File::open(path)?).finish()?;
+    let candidate = df.column("candidate")?.u32()?.clone();
+    let scored = df.column("runs")?.u64()?.clone();
+    let objective = df.column("objective")?.f64()?.clone();
+    let feasible = df.column("feasible")?.bool()?.clone();
     let values: Vec<Float64Chunked> =
-        gains.iter().map(|g| df.column(g).and_then(|c| c.f64().cloned())).collect::<Result<_, _>>().map_err(bad)?;
+        gains.iter().map(|g| Ok(df.column(g)?.f64()?.clone())).collect::<PolarsResult<_>>()?;
     let mut best: Option<(u32, f64, usize)> = None;
     for i in 0..df.height() {
         let (Some(c), Some(v)) = (candidate.get(i), objective.get(i)) else { continue };
