@@ -53,16 +53,21 @@ export RAYON_NUM_THREADS="${SLURM_CPUS_PER_TASK:-1}"
 # exits 5. SIGTERM itself (scancel, preemption) reaches prox-mc from Slurm directly and is
 # passed on too (for `scancel --batch --signal=TERM`); a second SIGTERM makes prox-mc exit
 # 5 at once, keeping every committed chunk.
+# The traps are set before prox-mc starts (USR1 would otherwise end this shell), and a
+# `wait` cut short by a trapped signal is waited again, until prox-mc's own exit code.
+pid=""
+requeue=0
+trapped=0
+trap 'trapped=1; requeue=1; [ -z "$pid" ] || kill -TERM "$pid" 2>/dev/null' USR1
+trap 'trapped=1; [ -z "$pid" ] || kill -TERM "$pid" 2>/dev/null' TERM INT
 "$bin" run "$campaign" --shard "$k/$n" --out "$dir" --quiet --resume &
 pid=$!
-requeue=0
-trap 'requeue=1; kill -TERM "$pid" 2>/dev/null' USR1
-trap 'kill -TERM "$pid" 2>/dev/null' TERM INT
-code=0
-wait "$pid" || code=$?
-while kill -0 "$pid" 2>/dev/null; do # wait returned for the trapped signal
+while :; do
+  trapped=0
   code=0
   wait "$pid" || code=$?
+  # a wait cut short by a trap returns 128 + the signal; prox-mc's own codes are 0-5
+  if [ "$trapped" = 0 ] || [ "$code" -le 128 ]; then break; fi
 done
 case "$code" in
   0 | 1) exit 0 ;; # done; gates are judged on the merged result, not on a slice

@@ -174,16 +174,34 @@ fn reference(dir: &Path, loaded: &config::tune::TuneFile, out_dir: &Path) -> Res
             )))
         }
     };
+    if m.prox_mc_version != env!("CARGO_PKG_VERSION") {
+        return Err(refuse(format!(
+            "it was written by prox-mc {}; this is prox-mc {}: tune the reference again with this build",
+            m.prox_mc_version,
+            env!("CARGO_PKG_VERSION")
+        )));
+    }
     same("controller", m.controller.clone(), t.controller.name().to_string())?;
     same("seed", m.seed.to_string(), t.base.seed.to_string())?;
-    same("objective", json(&m.tune.objective), json(&loaded.resolved.objective))?;
-    same("set of constraints", json(&m.tune.constraints), json(&loaded.resolved.constraints))?;
-    let (mut theirs, mut ours) = (m.base_campaign.clone(), loaded.base_resolved.clone());
-    theirs.runs = crate::config::raw::RawRuns::Fixed(runs);
-    ours.runs = crate::config::raw::RawRuns::Fixed(runs);
-    if json(&theirs) != json(&ours) {
+    same("objective", json(&m.tune.objective)?, json(&loaded.resolved.objective)?)?;
+    // constraints in any order
+    let sorted = |c: &[crate::config::tune::RawConstraint]| -> Result<String, Error> {
+        let mut each = c.iter().map(json).collect::<Result<Vec<_>, _>>()?;
+        each.sort();
+        Ok(each.join(","))
+    };
+    same("set of constraints", sorted(&m.tune.constraints)?, sorted(&loaded.resolved.constraints)?)?;
+    // the base campaign as the candidates fly it: its runs, name, description, gates and
+    // figure parameter do not change a candidate's scenarios or score
+    let scored = |c: &crate::config::raw::RawCampaign| {
+        let mut c = c.clone();
+        c.runs = crate::config::raw::RawRuns::Fixed(runs);
+        (c.name, c.description, c.thresholds, c.success_parameter) = (String::new(), None, Vec::new(), None);
+        json(&c)
+    };
+    if scored(&m.base_campaign)? != scored(&loaded.base_resolved)? {
         return Err(refuse(format!(
-            "its base campaign ({}) is not this search's ({}) as resolved, so its scenarios are not the same",
+            "its base campaign ({}) is not this search's ({}) as resolved (runs, name, description, thresholds and success_parameter aside), so its scenarios are not the same",
             m.base_file,
             t.base_path.display()
         )));
@@ -217,8 +235,8 @@ fn reference(dir: &Path, loaded: &config::tune::TuneFile, out_dir: &Path) -> Res
 }
 
 /// `v` as JSON text, to compare resolved records field by field.
-fn json<T: serde::Serialize>(v: &T) -> String {
-    serde_json::to_string(v).unwrap_or_default()
+fn json<T: serde::Serialize>(v: &T) -> Result<String, Error> {
+    serde_json::to_string(v).map_err(|e| Error::Internal(format!("a resolved record does not serialise: {e}")))
 }
 
 /// What `prox-mc tune` prints: the ranking, the Pareto front, the best gains and where

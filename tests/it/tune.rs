@@ -625,8 +625,19 @@ fn cmaes_compares_with_a_grid_search_on_the_same_scenarios() {
         .unwrap();
     std::fs::write(tmp.path().join("other_runs.yaml"), format!("{header}{}", CMAES.replace("runs: 8\n", "runs: 6\n")))
         .unwrap();
+    std::fs::write(tmp.path().join("other_seed.yaml"), format!("{header}seed: 9\n{CMAES}")).unwrap();
+    let constrained = format!("{header}{CMAES}constraints:\n  - {{metric: force_peak_n, stat: p95, max: 1.0e9}}\n");
+    std::fs::write(tmp.path().join("other_constraints.yaml"), constrained).unwrap();
+    let base = read(&tmp.path().join("base.yaml"));
+    std::fs::write(tmp.path().join("base2.yaml"), base.replace("horizon_s: 1.0", "horizon_s: 1.5")).unwrap();
+    let other_base = format!("{header}{CMAES}").replace("base: base.yaml", "base: base2.yaml");
+    std::fs::write(tmp.path().join("other_base.yaml"), other_base).unwrap();
     for (file, dir, rule) in [
         ("tune.yaml", "out", "only a cmaes search draws the progress figure"),
+        ("cmaes.yaml", "refused", "holds no manifest.json"),
+        ("other_seed.yaml", "out", "it tuned another seed"),
+        ("other_constraints.yaml", "out", "it tuned another set of constraints"),
+        ("other_base.yaml", "out", "base.yaml) is not this search's (base2.yaml) as resolved"),
         ("cmaes.yaml", "tampered", "its tune.parquet is not the one its manifest.json recorded"),
         ("cmaes.yaml", ".", "holds no manifest.json"),
         ("other_objective.yaml", "out", "it tuned another objective"),
@@ -638,4 +649,31 @@ fn cmaes_compares_with_a_grid_search_on_the_same_scenarios() {
         assert!(stderr(&o).contains(rule), "{file} --compare {dir}: {}", stderr(&o));
         assert!(!tmp.path().join("refused").exists(), "{file} --compare {dir} wrote output");
     }
+    let before = read_bytes(&grid_out.join("tune.parquet"));
+    let o = prox_mc(&["tune", "cmaes.yaml", "--out", "out", "--force", "--quiet", "--compare", "out"], tmp.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is also the output directory"), "{}", stderr(&o));
+    assert!(read_bytes(&grid_out.join("tune.parquet")) == before, "the reference is untouched");
+
+    // accepted: a halving grid whose first rung is on these 8 scenarios, on a base campaign
+    // that differs only in its name and gates
+    let renamed = base.replacen("name: ", "name: renamed_", 1);
+    std::fs::write(tmp.path().join("base_renamed.yaml"), renamed).unwrap();
+    let halving = format!("name: h\nbase: base_renamed.yaml\ncontroller: aft\n{grid}")
+        .replace("runs: 8\n", "runs: 16\nhalving: {initial_runs: 8, eta: 3}\n");
+    std::fs::write(tmp.path().join("halving.yaml"), halving).unwrap();
+    let o = prox_mc(&["tune", "halving.yaml", "--out", "halved", "--quiet", "--no-plots"], tmp.path());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let h = read_parquet(&tmp.path().join("halved/tune.parquet"));
+    let (obj, feasible, runs) = (f64s(&h, "objective"), bools(&h, "feasible"), u64s_opt(&h, "runs"));
+    assert!(runs.contains(&Some(16)), "the halving reference has a rung on 16 scenarios");
+    let best8 = (0..h.height())
+        .filter(|&i| feasible[i] == Some(true) && runs[i] == Some(8))
+        .map(|i| obj[i].unwrap())
+        .min_by(f64::total_cmp)
+        .unwrap();
+    let o =
+        prox_mc(&["tune", "cmaes.yaml", "--out", "cmp2", "--quiet", "--no-plots", "--compare", "halved"], tmp.path());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains(&format!("scores {best8:.3} on the same 8 scenarios")), "{}", stdout(&o));
 }

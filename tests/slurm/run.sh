@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # The Slurm job array of deploy/slurm/campaign.sbatch, run under a real Slurm (issue 23):
 # a one-node cluster on localhost (munged, slurmctld and slurmd started here, as root),
-# a 3-task array over a short copy of robustness.yaml, task 1 interrupted mid-campaign
-# the way a cluster does (SIGTERM to the batch shell, `scancel --batch --signal=TERM`),
-# which must exit 5, requeue, resume and complete; the merge of the three shards must be
-# byte-identical to one `prox-mc run`; and the same array submitted again must exit 0 in
-# every task without flying anything.
+# a 3-task array over a short copy of robustness.yaml in which task 1 gets the time-limit
+# warning (SIGUSR1 to the batch shell) and task 0 is preempted (`scontrol requeue`) in
+# mid-campaign: each must exit 5, be requeued, resume and complete. The merge of the
+# three shards must be byte-identical to one `prox-mc run`; the same array submitted again
+# must exit 0 in every task without flying anything; and an array cancelled by `scancel`
+# must stay cancelled, keeping its committed chunks.
 #
 #   bash tests/slurm/run.sh [PROX_MC]     # default: $CARGO_TARGET_DIR/debug/prox-mc
 #
@@ -29,8 +30,17 @@ die() { echo "slurm test FAILED: $*" >&2; exit 1; }
 # --- packages ---------------------------------------------------------------------------
 if ! command -v slurmctld >/dev/null || ! command -v slurmd >/dev/null || ! command -v munged >/dev/null; then
   say "installing slurm-wlm and munge from Debian's packages"
-  if ! { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-      slurm-wlm munge; } >/tmp/prox-mc-slurm-apt.log 2>&1; then
+  # no service of the packages is started by the install (Debian's policy-rc.d): this test
+  # starts its own daemons
+  policy=""
+  if [ ! -e /usr/sbin/policy-rc.d ]; then
+    printf '#!/bin/sh\nexit 101\n' >/usr/sbin/policy-rc.d && chmod +x /usr/sbin/policy-rc.d && policy=/usr/sbin/policy-rc.d
+  fi
+  installed=0
+  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+    slurm-wlm munge; } >/tmp/prox-mc-slurm-apt.log 2>&1 && installed=1
+  [ -z "$policy" ] || rm -f "$policy"
+  if [ "$installed" = 0 ]; then
     echo "slurm test: slurm-wlm and munge could not be installed from Debian's packages (see /tmp/prox-mc-slurm-apt.log): the Slurm test cannot run" >&2
     exit 1
   fi
@@ -39,13 +49,13 @@ fi
 # --- a one-node cluster -----------------------------------------------------------------
 work="$(mktemp -d /tmp/prox-mc-slurm.XXXXXX)"
 pids=()
-# the PIDs of slurmstepd and prox-mc processes with a file under $work open (the jobs'
-# processes, which are not children of this shell)
+# the PIDs of the jobs' processes (slurmstepd, the batch shells run from the spool and
+# prox-mc) with a file under $work open: they are not children of this shell
 ours() {
   local p fd
   for p in /proc/[0-9]*; do
-    case "$(tr '\0' ' ' <"$p/cmdline" 2>/dev/null)" in
-      slurmstepd* | "$bin "*) ;;
+    case "$({ tr '\0' ' ' <"$p/cmdline"; } 2>/dev/null)" in
+      slurmstepd* | "$bin "* | *"$work/spool/"*) ;; # the steps, prox-mc, the batch shells
       *) continue ;;
     esac
     for fd in "$p"/fd/*; do
@@ -164,7 +174,7 @@ done
 [ "$state" = "idle" ] || die "the node did not become idle in 60 s (sinfo: '${state:-no answer}')"
 say "one-node cluster up: $node, $cpus CPUs"
 
-# --- the campaign: robustness.yaml with 2048 runs (8 chunks: shards of 3, 3 and 2) and an
+# --- the campaign: robustness.yaml with 2048 runs (8 chunks: shards of 2, 3 and 3) and an
 # 8 s horizon (2 s final window), so that the test stays short on two cores -------------
 cd "$work/run"
 mkdir campaigns
@@ -202,7 +212,11 @@ committed() {
   grep -q '"sha256"' "$parts" 2>/dev/null || die "task $1 committed no chunk in 60 s"
   [ "$(field "$1" "$2" JobState)" = RUNNING ] || die "task $1 is $(field "$1" "$2" JobState), not running, when it should be interrupted"
 }
-resumed() { python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["resumed_runs"])' "$OUT/shard-$1-of-3/manifest.json"; }
+# "resumed runs of the shard's runs", from task $1's manifest.json
+resumed() {
+  python3 -c 'import json, sys; m = json.load(open(sys.argv[1])); print(m["resumed_runs"], m["run_range"][1] - m["run_range"][0])' \
+    "$OUT/shard-$1-of-3/manifest.json"
+}
 
 say "submitting campaign.sbatch as a 3-task array"
 jid="$(submit)"
@@ -221,15 +235,16 @@ for k in 0 1 2; do
 done
 for k in 0 1; do
   [ "$(field "$k" "$jid" Restarts)" = 1 ] || die "task $k was requeued $(field "$k" "$jid" Restarts) times, not once"
-  r="$(resumed "$k")"
-  if [ "$r" -le 0 ] || [ "$r" -ge 768 ]; then
-    die "task $k resumed $r runs: it should keep the chunks committed before the signal"
+  read -r r of <<<"$(resumed "$k")"
+  case "$r$of" in '' | *[!0-9]*) die "task $k's manifest has no resumed_runs/run_range: '$r' '$of'" ;; esac
+  if [ "$r" -le 0 ] || [ "$r" -ge "$of" ]; then
+    die "task $k resumed $r of $of runs: it should keep the chunks committed before the signal, and only those"
   fi
 done
 [ "$(field 2 "$jid" Restarts)" = 0 ] || die "task 2 was requeued"
-grep -q "interrupted: [0-9]* of 768 runs are complete and kept" "prox-mc-${jid}_1.log" \
+grep -q "interrupted: [0-9]* of [0-9]* runs are complete and kept" "prox-mc-${jid}_1.log" \
   || die "task 1's log has no 'interrupted' line (prox-mc's exit 5)"
-say "tasks 1 (time-limit warning) and 0 (preemption) exited 5, were requeued once, resumed $(resumed 1) and $(resumed 0) of their 768 runs and completed; task 2 completed"
+say "tasks 1 (time-limit warning) and 0 (preemption) exited 5, were requeued once, resumed $(resumed 1 | sed 's/ / of /') and $(resumed 0 | sed 's/ / of /') runs and completed; task 2 completed"
 
 # the merge of the shards is byte-identical to one run on one machine
 "$bin" merge "$OUT"/shard-*-of-3 --out "$work/run/merged" --no-plots >merge.txt 2>&1 || [ $? -eq 1 ] \
