@@ -69,3 +69,44 @@ fn an_oversized_file_and_an_output_path_that_is_a_file_exit_2() {
         assert_eq!(read(&file_out), "keep me");
     }
 }
+
+/// Every tune file of `tests/corpus_tune/` (listed in its `expected.tsv` with a substring
+/// its error must contain) makes `check` and `tune` exit 2 within a second, name the field
+/// and the rule, not panic, and write nothing (issue 19: CMA-ES bounds inverted, a
+/// population below 2, a budget of no generation).
+#[test]
+fn every_refused_tune_file_exits_2_fast_with_its_rule_and_writes_nothing() {
+    let corpus = repo().join("tests/corpus_tune");
+    let list = read(&corpus.join("expected.tsv"));
+    let cases: Vec<(&str, &str)> = list
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|l| l.split_once('\t').unwrap())
+        .collect();
+    assert!(cases.len() >= 3, "the tune corpus has {} inputs", cases.len());
+    let listed: Vec<String> = std::fs::read_dir(&corpus)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|f| f != "expected.tsv")
+        .collect();
+    assert_eq!(listed.len(), cases.len(), "every file of tests/corpus_tune/ is listed in its expected.tsv");
+    let tmp = tempfile::tempdir().unwrap();
+    for (name, needle) in cases {
+        let file = corpus.join(name);
+        assert!(file.exists(), "{name} is listed but missing");
+        let out = tmp.path().join(name);
+        for cmd in ["check", "tune"] {
+            let mut args = vec![cmd, file.to_str().unwrap()];
+            if cmd == "tune" {
+                args.extend(["--out", out.to_str().unwrap(), "--quiet"]);
+            }
+            let (o, took) = prox_mc(&args);
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{cmd} {name}: exit {:?}\n{err}", o.status.code());
+            assert!(err.contains(needle), "{cmd} {name}: {needle:?} not in\n{err}");
+            assert!(!err.contains("panicked"), "{cmd} {name} panicked:\n{err}");
+            assert!(took < Duration::from_secs(1), "{cmd} {name} took {took:?}");
+            assert!(!out.exists(), "{cmd} {name} wrote {}", out.display());
+        }
+    }
+}
