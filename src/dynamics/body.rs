@@ -188,7 +188,7 @@ impl<T: Real> BodyParams<T> {
 /// Rigid-body equations of motion, eqs. (1)-(4) (and, with zero force and torque, the
 /// target's eqs. (5)-(8)). `f_b` [N] and `tau_b` [N m] are the total applied force and
 /// torque in the body frame (control plus disturbance).
-#[inline]
+#[inline(always)]
 pub fn body_derivative<T: Real>(
     p: &BodyParams<T>,
     x: &BodyState<T>,

@@ -42,13 +42,13 @@ pub fn attitude_error<T: Real>(q_ti: &Quaternion<T>, q_bi: &Quaternion<T>) -> Qu
 
 /// `sig^alpha(b)`: component-wise `sign(b_i) |b_i|^alpha` (paper notation section), by
 /// the kernel of [`crate::transcendental::sig_alpha`] (the same bits on every lane type).
-#[inline]
+#[inline(always)]
 pub fn sig<T: Real>(b: &Vector3<T>, alpha: f64) -> Vector3<T> {
     b.map(|v| transcendental::sig_alpha(v, alpha))
 }
 
 /// Component-wise `tanh(beta b)`, by [`crate::transcendental::tanh`].
-#[inline]
+#[inline(always)]
 pub fn tanh_vec<T: Real>(b: &Vector3<T>, beta: f64) -> Vector3<T> {
     b.map(|v| transcendental::tanh(c::<T>(beta) * v))
 }

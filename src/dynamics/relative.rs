@@ -29,7 +29,7 @@ impl PartialEq for RelativeErrors<f64> {
 
 /// Eqs. (9), (10), (13)-(16) from the chaser state, the target state and the docking
 /// offset `p_t_t` [m] (target frame).
-#[inline]
+#[inline(always)]
 pub fn relative_errors<T: Real>(chaser: &BodyState<T>, target: &BodyState<T>, p_t_t: &Vector3<T>) -> RelativeErrors<T> {
     let q_e = attitude_error(&target.q_bi, &chaser.q_bi);
     let n = rot_body_to_inertial(&q_e).transpose();
