@@ -93,7 +93,7 @@ fn campaign(c: &mut Criterion) {
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     for (label, threads) in [("threads_1", 1), ("threads_all", all)] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
-        // What `prox-mc run` does: whole lane groups of four runs to rayon.
+        // What `prox-mc run` does: whole lane groups of eight runs to rayon.
         g.bench_function(label, |b| {
             b.iter_batched(
                 || (),
@@ -118,12 +118,29 @@ fn campaign(c: &mut Criterion) {
     g.finish();
 }
 
-/// Four robustness scenarios per controller: flown one by one (scalar) and as one lane
-/// group (four SIMD lanes in lockstep, bit-identical results).
+/// Eight robustness scenarios per controller: flown one by one (scalar), as two lane
+/// groups of four, and as one group of eight (two four-lane groups interleaved), with
+/// bit-identical results; `four_runs/*/lanes` is the first four as one group of four.
 fn lanes(c: &mut Criterion) {
     let campaign = config::load(Path::new("campaigns/robustness.yaml")).expect("robustness loads");
     let drawn: Vec<(u64, Scenario)> =
-        (0..4).map(|r| (r, campaign.spec.draw(campaign.seed, r).expect("robustness draws"))).collect();
+        (0..8).map(|r| (r, campaign.spec.draw(campaign.seed, r).expect("robustness draws"))).collect();
+    let eight: Vec<(u64, &Scenario)> = drawn.iter().map(|(r, s)| (*r, s)).collect();
+    let mut g = c.benchmark_group("eight_runs");
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    for spec in &campaign.controllers {
+        let name = spec.kind().name();
+        g.bench_function(format!("{name}/fours"), |b| {
+            b.iter(|| {
+                for four in eight.chunks(4) {
+                    black_box(fly_lanes(four, spec, &campaign.sim));
+                }
+            })
+        });
+        g.bench_function(format!("{name}/eight"), |b| b.iter(|| black_box(fly_lanes(&eight, spec, &campaign.sim))));
+    }
+    g.finish();
+    let drawn = &drawn[..4];
     let runs: Vec<(u64, &Scenario)> = drawn.iter().map(|(r, s)| (*r, s)).collect();
     let mut g = c.benchmark_group("four_runs");
     g.sample_size(10).measurement_time(Duration::from_secs(10));

@@ -229,7 +229,12 @@ mod cpu_guard;
 
 fn main() -> ExitCode {
     cmd::record_invocation(std::env::args());
-    match Cli::parse().command {
+    let cli = Cli::parse();
+    if let Err(value) = prox_mc::sim::lane_width() {
+        let rule = "the lane-group width must be 1, 4 or 8 (README, \"Benchmarks, profile and step size\")";
+        return fail(Error::refused("PROX_MC_LANE_WIDTH", format!("= {value:?}"), rule));
+    }
+    match cli.command {
         Command::Sim { file, out, force, no_plots } => {
             done(cmd::sim::sim(&file, out.as_deref(), force, no_plots), |o| (cmd::sim::report(o), true))
         }

@@ -1,14 +1,14 @@
 //! Chunks and shards of a campaign's runs, and the parallel flight of chunk after chunk.
 //!
-//! Runs are flown in chunks of [`CHUNK_RUNS`]: rayon flies a chunk's lane groups (four
-//! consecutive runs, flown in lockstep on SIMD lanes by `sim::fly_lanes`, bit for bit
+//! Runs are flown in chunks of [`CHUNK_RUNS`]: rayon flies a chunk's lane groups (eight
+//! consecutive runs, `sim::lane_width`, flown in lockstep on SIMD lanes by `sim::fly_lanes`, bit for bit
 //! what one-by-one flights give) in parallel, and `collect` puts them back in run order.
 //! So the rows of a chunk do not depend on the thread count or on which run finished
 //! first, and memory holds one chunk, not the campaign.
 
 use super::fly::{RunRow, fly_group};
 use super::spec::Campaign;
-use crate::sim::LANE_GROUP;
+use crate::sim::{LANE_GROUP, lane_width};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
@@ -85,8 +85,9 @@ pub fn fly_chunks<E>(
             return Ok((flown, true));
         }
         // Whole lane groups of consecutive runs go to rayon.
+        let width = lane_width().unwrap_or(LANE_GROUP);
         let groups: Vec<std::ops::Range<u64>> =
-            runs.clone().step_by(LANE_GROUP).map(|start| start..(start + LANE_GROUP as u64).min(runs.end)).collect();
+            runs.clone().step_by(width).map(|start| start..(start + width as u64).min(runs.end)).collect();
         let rows: Option<Vec<Vec<RunRow>>> = groups
             .into_par_iter()
             .map(|group| {

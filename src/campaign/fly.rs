@@ -1,11 +1,11 @@
 //! Flying runs: a run's scenario drawn from its keyed streams and flown with one or every
-//! controller, alone or in a lane group of up to four consecutive runs.
+//! controller, alone or in a lane group of up to eight consecutive runs.
 
 use super::isolate::{QuietPanics, fault_panic_group, fault_panic_run, isolated, panic_message};
 use super::spec::Campaign;
 use crate::control::ControllerSpec;
 use crate::scenario::{N_PARAMS, SampleError, Scenario};
-use crate::sim::{RunRecord, RunStatus, Trace, fly, fly_lanes, fly_observed};
+use crate::sim::{LaneTraces, RunRecord, RunStatus, Trace, fly, fly_lanes, fly_lanes_observed, fly_observed};
 
 /// One row of runs.parquet: a run's record and the scenario values it applied (`None`
 /// when its scenario could not be drawn).
@@ -31,7 +31,7 @@ pub fn fly_run(campaign: &Campaign, run: u64) -> Vec<RunRow> {
     campaign.controllers.iter().map(|spec| fly_drawn(campaign, run, &drawn, spec)).collect()
 }
 
-/// Fly runs `runs` (at most `sim::LANE_GROUP`) of `campaign` with every controller, the
+/// Fly runs `runs` (at most `sim::MAX_LANE_GROUP`) of `campaign` with every controller, the
 /// scenarios of each controller in one lane group (`sim::fly_lanes`): the rows of
 /// [`fly_run`] for each run in turn, bit for bit, at a fraction of the cost.
 pub fn fly_group(campaign: &Campaign, runs: std::ops::Range<u64>) -> Vec<RunRow> {
@@ -46,7 +46,7 @@ pub fn fly_group(campaign: &Campaign, runs: std::ops::Range<u64>) -> Vec<RunRow>
     rows
 }
 
-/// Fly runs `runs` (at most `sim::LANE_GROUP`) of `campaign` with controller `spec` alone
+/// Fly runs `runs` (at most `sim::MAX_LANE_GROUP`) of `campaign` with controller `spec` alone
 /// (gain tuning), in one lane group: the rows of [`fly_one`], bit for bit.
 pub fn fly_one_group(campaign: &Campaign, runs: &[u64], spec: &ControllerSpec) -> Vec<RunRow> {
     let drawn: Vec<(u64, Result<Scenario, SampleError>)> = runs.iter().map(|&run| (run, draw(campaign, run))).collect();
@@ -184,6 +184,44 @@ pub fn fly_nominal(campaign: &Campaign, scenario: &Scenario) -> (Vec<RunRecord>,
 /// rows are [`fly_run`]'s bit for bit (`prox-mc replay`).
 pub fn fly_replay(campaign: &Campaign, run: u64, specs: &[ControllerSpec]) -> (Vec<RunRow>, Trace) {
     fly_replay_every(campaign, run, specs, campaign.trace_every())
+}
+
+/// The traces of runs `runs` of `campaign` with every controller in `specs`, a row every
+/// `every` steps, flown as one lane group (`sim::fly_lanes_observed`): the traces of
+/// [`fly_replay_every`] run by run, bit for bit (one by one where a campaign's group
+/// would fly one by one, and again one by one if the group panics, so that the panic
+/// is pinned on its run). A run whose draw fails has an empty trace, as there.
+pub fn fly_replay_group(campaign: &Campaign, runs: &[u64], specs: &[ControllerSpec], every: usize) -> Vec<Trace> {
+    let alone = || runs.iter().map(|&run| fly_replay_every(campaign, run, specs, every).1).collect();
+    let drawn: Vec<(u64, Option<Scenario>)> =
+        runs.iter().map(|&run| (run, campaign.spec.draw(campaign.seed, run).ok())).collect();
+    let ok: Vec<(u64, &Scenario)> = drawn.iter().filter_map(|(run, d)| Some((*run, d.as_ref()?))).collect();
+    let schedule = |s: &Scenario| s.hardware.flight_software.map(|f| f.schedule(campaign.sim.step_s));
+    if ok.len() <= SCALAR_UP_TO || !ok.iter().all(|(_, s)| schedule(s) == schedule(ok[0].1)) {
+        return alone();
+    }
+    let _quiet = QuietPanics::new();
+    let flown = std::panic::catch_unwind(|| {
+        let mut traces: Vec<Trace> = ok.iter().map(|_| Trace::new(every)).collect();
+        for spec in specs {
+            let mut lanes = LaneTraces::new(every, ok.len());
+            fly_lanes_observed(&ok, spec, &campaign.sim, &mut lanes);
+            for (trace, lane) in traces.iter_mut().zip(lanes.traces) {
+                trace.rows.extend(lane.rows);
+            }
+        }
+        traces
+    });
+    drop(_quiet);
+    let Ok(flown) = flown else { return alone() };
+    let mut flown = flown.into_iter();
+    drawn
+        .iter()
+        .map(|(_, d)| match d {
+            Some(_) => flown.next().expect("one trace per drawn scenario"),
+            None => Trace::new(every),
+        })
+        .collect()
 }
 
 /// [`fly_replay`] with a trace row every `every` steps (the ensemble traces of

@@ -12,7 +12,10 @@ mod stop;
 mod traces;
 
 pub use chunks::{CHUNK_RUNS, Shard, chunk_count, chunk_runs, fly_chunks};
-pub use fly::{RunRow, fly_group, fly_nominal, fly_one, fly_one_group, fly_replay, fly_run, sample_failed};
+pub use fly::{
+    RunRow, fly_group, fly_nominal, fly_one, fly_one_group, fly_replay, fly_replay_every, fly_replay_group, fly_run,
+    sample_failed,
+};
 pub use isolate::{isolated, panic_message};
 pub use outcome::{Flown, RunOutcome, StatusCounts};
 pub use spec::{Campaign, Keep, MAX_TRACED_RUNS, NoNominal, TraceSpec};

@@ -3,9 +3,10 @@
 //!
 //! A campaign flies without traces (its hot loop keeps O(1) state per run). Once the
 //! runs are flown, the runs whose traces are kept are chosen from their rows, and only
-//! they are flown again, with a trace observer, by [`fly_replay`]'s code: a replayed run
-//! equals its runs.parquet rows bit for bit, so its trace is the trace of the run that was
-//! scored. The choice and the flights depend only on the runs' rows and indices, never on
+//! they are flown again, with a trace observer, in lane groups as the campaign flies
+//! (`fly::fly_replay_group`; any runs may share a group, since lanes never mix): a
+//! re-flown run equals its runs.parquet rows bit for bit, so its trace is the trace of the
+//! run that was scored, and [`fly_replay`](super::fly_replay) gives the same trace. The choice and the flights depend only on the runs' rows and indices, never on
 //! the thread count or the order in which chunks finished.
 //!
 //! The band (p05, p50, p95 of max_i |e_i| at each trace time) is exact over a
@@ -13,10 +14,10 @@
 //! (every run when there are fewer). Memory is bounded by the cap: at most `2 max_runs`
 //! runs' traces are held (the sample and the kept runs).
 
-use super::fly::fly_replay_every;
+use super::fly::fly_replay_group;
 use super::spec::{Campaign, Keep, TraceSpec};
 use crate::control::ControllerKind;
-use crate::sim::TraceRow;
+use crate::sim::{LANE_GROUP, Trace, TraceRow, lane_width};
 use rayon::prelude::*;
 use std::ops::Range;
 
@@ -55,7 +56,8 @@ pub struct TracedRun {
     pub rows: Vec<TraceRow>,
 }
 
-/// Fly the kept runs and the band's sample (each once), in parallel, in run order.
+/// Fly the kept runs and the band's sample (each once), in parallel lane groups, in run
+/// order.
 pub fn fly_traces(campaign: &Campaign, spec: &TraceSpec, range: &Range<u64>, failed: &[Vec<bool>]) -> Vec<TracedRun> {
     let kept = kept_runs(spec, range, failed);
     let band = evenly_spaced(range, spec.max_runs);
@@ -63,22 +65,24 @@ pub fn fly_traces(campaign: &Campaign, spec: &TraceSpec, range: &Range<u64>, fai
     runs.sort_unstable();
     runs.dedup();
     let every = (spec.step_s / campaign.sim.step_s).round() as usize;
-    runs.par_iter()
-        .map(|&run| {
-            let (_, trace) = fly_replay_every(campaign, run, &campaign.controllers, every);
-            TracedRun {
-                run,
-                kept: kept.binary_search(&run).is_ok(),
-                in_band: band.binary_search(&run).is_ok(),
-                failed: campaign
-                    .controllers
-                    .iter()
-                    .zip(&failed[(run - range.start) as usize])
-                    .filter(|(_, f)| **f)
-                    .map(|(c, _)| c.kind())
-                    .collect(),
-                rows: trace.rows,
-            }
+    let traces: Vec<Trace> = runs
+        .par_chunks(lane_width().unwrap_or(LANE_GROUP))
+        .flat_map_iter(|group| fly_replay_group(campaign, group, &campaign.controllers, every))
+        .collect();
+    runs.iter()
+        .zip(traces)
+        .map(|(&run, trace)| TracedRun {
+            run,
+            kept: kept.binary_search(&run).is_ok(),
+            in_band: band.binary_search(&run).is_ok(),
+            failed: campaign
+                .controllers
+                .iter()
+                .zip(&failed[(run - range.start) as usize])
+                .filter(|(_, f)| **f)
+                .map(|(c, _)| c.kind())
+                .collect(),
+            rows: trace.rows,
         })
         .collect()
 }

@@ -7,7 +7,7 @@ use crate::dynamics::disturbance::{HarmonicLanes, Wrenches, scaled_lanes};
 use crate::dynamics::{BodyState, RelativeErrors, relative_errors};
 use crate::hardware::Hardware;
 use crate::integrate::{Ode, OdeState, rk4_step};
-use crate::lanes::{MAX_LANES, Real, WideF64x4, all_lanes, gather};
+use crate::lanes::{MAX_LANES, Real, WideF64x4, WideF64x8, all_lanes, gather};
 use crate::metrics::{EffortSummary, ErrorObserver, ErrorSummary, SafetyObserver, SafetySummary};
 use crate::safety::Safety;
 use crate::scenario::{Scenario, SimOptions};
@@ -502,6 +502,40 @@ pub struct SampleHardware<'a> {
 pub trait Observer {
     fn wants(&self, step: usize) -> bool;
     fn sample(&mut self, controller: ControllerKind, s: &Sample<'_>);
+    /// A sample of lane `lane` of a lane group; an observer of one run ignores the lane.
+    #[inline]
+    fn sample_lane(&mut self, lane: usize, controller: ControllerKind, s: &Sample<'_>) {
+        let _ = lane;
+        self.sample(controller, s)
+    }
+}
+
+/// One [`Trace`] per lane of a lane group, every one decimated alike.
+pub struct LaneTraces {
+    pub traces: Vec<Trace>,
+}
+
+impl LaneTraces {
+    /// `lanes` empty traces with a row every `every` steps.
+    pub fn new(every: usize, lanes: usize) -> Self {
+        Self { traces: (0..lanes).map(|_| Trace::new(every)).collect() }
+    }
+}
+
+impl Observer for LaneTraces {
+    #[inline]
+    fn wants(&self, step: usize) -> bool {
+        self.traces[0].wants(step)
+    }
+    fn sample(&mut self, controller: ControllerKind, s: &Sample<'_>) {
+        self.sample_lane(0, controller, s)
+    }
+    fn sample_lane(&mut self, lane: usize, controller: ControllerKind, s: &Sample<'_>) {
+        // the padding lanes of a partial group are dropped
+        if let Some(trace) = self.traces.get_mut(lane) {
+            trace.sample(controller, s)
+        }
+    }
 }
 
 /// The observer that stores nothing.
@@ -616,37 +650,93 @@ pub fn fly_observed<O: Observer>(
     RunRecord { run, controller: kind, status, metrics }
 }
 
-/// Number of scenarios a lane group flies in lockstep.
+/// The number of scenarios a campaign's or a search's lane group flies in lockstep by
+/// default: four, one [`WideF64x4`] (README, "Benchmarks, profile and step size").
 pub const LANE_GROUP: usize = 4;
 
-/// Fly up to [`LANE_GROUP`] scenarios with the same `spec` in lockstep, one per SIMD lane
-/// ([`WideF64x4`]), and score each. Every lane performs the operations of [`fly`] on its
-/// scenario (the arithmetic and the kernels of `crate::transcendental` on all lanes at
-/// once; chi's `exp` shared), so each
-/// record is bit for bit the record [`fly`] returns. A lane that diverges is recorded
-/// and then held at its initial state (or at rest, where that is not finite: masked)
-/// while the others fly on. Fewer than four scenarios are padded with copies of the first, whose results are
-/// dropped.
+/// The most scenarios one lane group flies: eight, as two four-lane groups interleaved in
+/// one instruction stream ([`WideF64x8`]). It gives the same bits as four, but measured
+/// slower (README, "Benchmarks, profile and step size"), so it is flown only when
+/// `PROX_MC_LANE_WIDTH=8` asks for it.
+pub const MAX_LANE_GROUP: usize = 8;
+
+/// The lane-group width that campaigns, searches and the ensemble traces fly:
+/// [`LANE_GROUP`], or the environment variable `PROX_MC_LANE_WIDTH` (1, 4 or 8), read
+/// once. Every width gives the same bits; the variable is for benchmarks and for the
+/// tests that compare widths.
+///
+/// # Errors
+/// The value given, when `PROX_MC_LANE_WIDTH` is set to anything but 1, 4 or 8 (the
+/// binary refuses it at start-up with exit 2).
+pub fn lane_width() -> Result<usize, String> {
+    static WIDTH: std::sync::OnceLock<Result<usize, String>> = std::sync::OnceLock::new();
+    WIDTH
+        .get_or_init(|| match std::env::var("PROX_MC_LANE_WIDTH") {
+            Err(_) => Ok(LANE_GROUP),
+            Ok(v) => match v.trim() {
+                "1" => Ok(1),
+                "4" => Ok(4),
+                "8" => Ok(8),
+                _ => Err(v),
+            },
+        })
+        .clone()
+}
+
+/// Fly up to [`MAX_LANE_GROUP`] scenarios with the same `spec` in lockstep, one per SIMD lane
+/// ([`WideF64x4`] for up to four, [`WideF64x8`] for more), and score each. Every lane
+/// performs the operations of [`fly`] on its scenario (the arithmetic and the kernels of
+/// `crate::transcendental` on all lanes at once; chi's `exp` shared), so each record is
+/// bit for bit the record [`fly`] returns. A lane that diverges is recorded and then held
+/// at its initial state (or at rest, where that is not finite: masked) while the others
+/// fly on. A group with fewer scenarios than lanes is padded with copies of the first,
+/// whose results are dropped.
 ///
 /// # Panics
-/// If `runs` is empty or holds more than [`LANE_GROUP`] scenarios.
+/// If `runs` is empty or holds more than [`MAX_LANE_GROUP`] scenarios.
 pub fn fly_lanes(runs: &[(u64, &Scenario)], spec: &ControllerSpec, opts: &SimOptions) -> Vec<RunRecord> {
-    assert!(!runs.is_empty() && runs.len() <= LANE_GROUP, "1..={LANE_GROUP} scenarios per lane group");
-    let lanes: [&Scenario; LANE_GROUP] = std::array::from_fn(|i| runs.get(i).unwrap_or(&runs[0]).1);
-    let hardware: [&Hardware; LANE_GROUP] = lanes.map(|s| &s.hardware);
+    fly_lanes_observed(runs, spec, opts, &mut NoTrace)
+}
+
+/// [`fly_lanes`] with an observer, which sees lane `i` (run `runs[i]`) through
+/// [`Observer::sample_lane`]: with [`LaneTraces`], each run's trace as [`fly_observed`]
+/// records it.
+///
+/// # Panics
+/// As [`fly_lanes`].
+pub fn fly_lanes_observed<O: Observer>(
+    runs: &[(u64, &Scenario)],
+    spec: &ControllerSpec,
+    opts: &SimOptions,
+    obs: &mut O,
+) -> Vec<RunRecord> {
+    assert!(!runs.is_empty() && runs.len() <= MAX_LANE_GROUP, "1..={MAX_LANE_GROUP} scenarios per lane group");
+    if runs.len() <= <WideF64x4 as SimdValue>::LANES {
+        fly_group::<WideF64x4, O>(runs, spec, opts, obs)
+    } else {
+        fly_group::<WideF64x8, O>(runs, spec, opts, obs)
+    }
+}
+
+/// [`fly_lanes_observed`] on the lanes of `T`.
+fn fly_group<T: Real, O: Observer>(
+    runs: &[(u64, &Scenario)],
+    spec: &ControllerSpec,
+    opts: &SimOptions,
+    obs: &mut O,
+) -> Vec<RunRecord> {
+    let n = <T as SimdValue>::LANES;
+    let lanes: [&Scenario; MAX_LANES] = std::array::from_fn(|i| runs.get(i).unwrap_or(&runs[0]).1);
+    let (lanes, hardware) = (&lanes[..n], lanes.map(|s| &s.hardware));
     let kind = spec.kind();
     let results = match *spec {
         ControllerSpec::Aft { gains, initial } => {
-            let p_t = gather::<WideF64x4, 3, 1>(|i| lanes[i].docking_offset_t_m);
-            fly_loop(ClosedLoop::gather(&lanes, Aft::new(gains, initial, p_t)), &hardware, kind, opts, &mut NoTrace)
+            let p_t = gather::<T, 3, 1>(|i| lanes[i].docking_offset_t_m);
+            fly_loop(ClosedLoop::gather(lanes, Aft::new(gains, initial, p_t)), &hardware[..n], kind, opts, obs)
         }
-        ControllerSpec::PdHinf { gains } => fly_loop(
-            ClosedLoop::<_, WideF64x4>::gather(&lanes, PdHinf::new(gains)),
-            &hardware,
-            kind,
-            opts,
-            &mut NoTrace,
-        ),
+        ControllerSpec::PdHinf { gains } => {
+            fly_loop(ClosedLoop::<_, T>::gather(lanes, PdHinf::new(gains)), &hardware[..n], kind, opts, obs)
+        }
     };
     runs.iter()
         .zip(results)
@@ -845,7 +935,11 @@ fn integrate_loop<C: Controller<T>, T: Real, O: Observer>(
         let step = Step { k, t, finite, aux: &aux, chaser: &x.chaser, target: &x.target, axis_t: &sys.params.axis_t };
         scorer.step(step, obs, |obs, i, errors, wrench, geometry| {
             let diagnostics = sys.controller.diagnostics(t, &x.adaptive, i);
-            obs.sample(kind, &Sample { t_s: t, step: k, errors, wrench, geometry, diagnostics, hardware: None });
+            obs.sample_lane(
+                i,
+                kind,
+                &Sample { t_s: t, step: k, errors, wrench, geometry, diagnostics, hardware: None },
+            );
         });
         if scorer.flying == 0 || k == n {
             break;

@@ -396,7 +396,7 @@ pub(super) fn integrate_sampled<C: Controller<T>, T: Real, O: Observer>(
             let measured = fc.measured.as_ref().map(|m| lane_measurement(m, i));
             let hardware = Some(SampleHardware { command: &command, measured: measured.as_ref() });
             let diagnostics = fc.diagnostics(t, i);
-            obs.sample(kind, &Sample { t_s: t, step: k, errors, wrench, geometry, diagnostics, hardware });
+            obs.sample_lane(i, kind, &Sample { t_s: t, step: k, errors, wrench, geometry, diagnostics, hardware });
         });
         if scorer.flying == 0 || k == n {
             break;

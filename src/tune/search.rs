@@ -6,7 +6,7 @@ use super::score::{Entry, Score, judge, rank, rungs, score};
 use super::space::{Candidate, base_values, candidate};
 use super::spec::{CmaesSearch, Search, TuneSpec};
 use crate::campaign::{RunRow, fly_one_group};
-use crate::sim::LANE_GROUP;
+use crate::sim::{LANE_GROUP, lane_width};
 use crate::summary::Side;
 use rayon::prelude::*;
 
@@ -100,7 +100,7 @@ pub fn planned_simulations(tune: &TuneSpec, candidates: &[Candidate]) -> u64 {
 }
 
 /// Fly the (candidate, run) `items` in chunks of [`CHUNK_ITEMS`], each one parallel work
-/// list of lane groups (up to four consecutive items of one candidate), appending each
+/// list of lane groups (up to `sim::lane_width` consecutive items of one candidate), appending each
 /// run's side to its candidate's `sides` (items must continue each candidate's runs in
 /// order) and handing each chunk's rows to `sink`. Returns the simulations flown.
 fn fly_items<E>(
@@ -113,8 +113,9 @@ fn fly_items<E>(
 ) -> Result<u64, E> {
     let mut simulations = 0;
     for chunk in items.chunks(CHUNK_ITEMS) {
+        let width = lane_width().unwrap_or(LANE_GROUP);
         let groups: Vec<&[(u32, u64)]> =
-            chunk.chunk_by(|a, b| a.0 == b.0).flat_map(|same| same.chunks(LANE_GROUP)).collect();
+            chunk.chunk_by(|a, b| a.0 == b.0).flat_map(|same| same.chunks(width)).collect();
         let rows: Vec<(u32, RunRow)> = groups
             .par_iter()
             .flat_map_iter(|group| {

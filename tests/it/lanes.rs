@@ -1,11 +1,12 @@
-//! The lane-batched loop (four scenarios in lockstep, one per SIMD lane) against the
-//! scalar loop: bit for bit on drawn scenarios, and a diverging lane masked.
+//! The lane-batched loop (four or eight scenarios in lockstep, one per SIMD lane; eight as
+//! two interleaved four-lane groups) against the scalar loop: bit for bit on drawn
+//! scenarios, and a diverging lane masked.
 
 use super::common::{campaign, repo};
 use prox_mc::campaign::Campaign;
 use prox_mc::config;
 use prox_mc::scenario::Scenario;
-use prox_mc::sim::{LANE_GROUP, RunRecord, RunStatus, fly, fly_lanes};
+use prox_mc::sim::{MAX_LANE_GROUP, RunRecord, RunStatus, fly, fly_lanes};
 
 /// Every metric of `a` and `b` has the same bits, and the status is the same.
 fn assert_same(a: &RunRecord, b: &RunRecord, what: &str) {
@@ -42,9 +43,9 @@ fn drawn(c: &Campaign, runs: std::ops::Range<u64>) -> Vec<(u64, Scenario)> {
 }
 
 #[test]
-fn four_drawn_scenarios_in_lockstep_give_the_scalar_bits() {
+fn four_and_eight_drawn_scenarios_in_lockstep_give_the_scalar_bits() {
     let c = robustness();
-    for group in [0..4, 4..8, 8..12] {
+    for group in [0..4, 4..8, 8..16, 16..24] {
         let records = check_group(&c, &drawn(&c, group));
         assert!(records.iter().all(|r| r.status == RunStatus::Ok), "these runs complete");
     }
@@ -52,35 +53,47 @@ fn four_drawn_scenarios_in_lockstep_give_the_scalar_bits() {
 
 #[test]
 fn lanes_mixing_disturbance_models_and_a_partial_group_give_the_scalar_bits() {
-    // paper case 2 (bounded disturbance) next to robustness draws (state-dependent): the
-    // per-lane disturbance mask; and three scenarios, padded to four.
+    // paper case 2 (bounded disturbance) next to robustness draws (state-dependent), in
+    // both halves of an eight-lane group: the per-lane disturbance mask; and partial
+    // groups, padded to eight (seven, five) or four (four, three) lanes.
     let c = robustness();
     let case2 = campaign("paper_case2.yaml");
-    let mut group = drawn(&c, 20..23);
+    let mut group = drawn(&c, 20..26);
     group.insert(1, (99, case2.scenario));
-    assert_eq!(group.len(), LANE_GROUP);
+    group.insert(6, (98, case2.scenario));
+    assert_eq!(group.len(), MAX_LANE_GROUP);
     check_group(&c, &group);
-    check_group(&c, &group[..3]);
-    check_group(&c, &group[..1]);
+    for n in [7, 5, 4, 3, 1] {
+        check_group(&c, &group[..n]);
+    }
 }
 
 #[test]
 fn a_diverging_lane_is_masked_and_its_neighbours_keep_their_bits() {
     let c = robustness();
-    let mut group = drawn(&c, 0..4);
-    // lane 1: a NaN target rate (non-finite from the first step); lane 2: a chaser of 1 g,
-    // which the gains throw past the velocity sanity bound after some steps.
-    group[1].1.target0.w_b.x = f64::NAN;
-    group[2].1.chaser.mass_kg = 1e-3;
-    let records = check_group(&c, &group);
-    for r in &records {
-        match (r.run, &r.status) {
-            (1, RunStatus::Diverged { at_s, reason }) => {
-                assert!(*at_s == 0.0 && reason.contains("non-finite"), "{reason}")
+    for lanes in [4, 8] {
+        let mut group = drawn(&c, 0..lanes);
+        // lane 1: a NaN target rate (non-finite from the first step); lane 2: a chaser of
+        // 1 g, which the gains throw past the velocity sanity bound after some steps; in
+        // an eight-lane group the same in the high half (lanes 6 and 5)
+        group[1].1.target0.w_b.x = f64::NAN;
+        group[2].1.chaser.mass_kg = 1e-3;
+        if lanes == 8 {
+            group[6].1.target0.w_b.x = f64::NAN;
+            group[5].1.chaser.mass_kg = 1e-3;
+        }
+        let records = check_group(&c, &group);
+        for r in &records {
+            match (r.run, &r.status) {
+                (1 | 6, RunStatus::Diverged { at_s, reason }) => {
+                    assert!(*at_s == 0.0 && reason.contains("non-finite"), "{reason}")
+                }
+                (2 | 5, RunStatus::Diverged { at_s, .. }) => {
+                    assert!(*at_s > 0.0, "run {} diverges in flight: {at_s}", r.run)
+                }
+                (0 | 3 | 4 | 7, RunStatus::Ok) => {}
+                other => panic!("{lanes} lanes: unexpected {other:?}"),
             }
-            (2, RunStatus::Diverged { at_s, .. }) => assert!(*at_s > 0.0, "run 2 diverges in flight: {at_s}"),
-            (0 | 3, RunStatus::Ok) => {}
-            other => panic!("unexpected {other:?}"),
         }
     }
 }
@@ -107,25 +120,121 @@ fn groups_with_failed_draws_give_the_rows_of_one_by_one_flights_in_run_order() {
     let one_by_one: Vec<_> = runs.clone().flat_map(|r| fly_run(&c, r)).collect();
     let failed = one_by_one.iter().filter(|r| r.record.status.name() == "sample_failed").count();
     assert!(failed > 0 && failed < one_by_one.len() / 2, "{failed} failed draws: the test needs some, not most");
-    // groups of four as campaigns fly them
+    // groups of eight as campaigns fly them, and of four
     let mut grouped = Vec::new();
+    for start in runs.clone().step_by(8) {
+        grouped.extend(fly_group(&c, start..start + 8));
+    }
+    let mut by_four = Vec::new();
     for start in runs.clone().step_by(4) {
-        grouped.extend(fly_group(&c, start..start + 4));
+        by_four.extend(fly_group(&c, start..start + 4));
     }
     let key = |r: &prox_mc::campaign::RunRow| {
         let m = r.record.metrics.map(|m| m.values().map(|v| v.map(f64::to_bits)));
         (r.record.run, r.record.controller, r.record.status.clone(), m, r.params.map(|p| p.map(f64::to_bits)))
     };
     assert_eq!(grouped.iter().map(key).collect::<Vec<_>>(), one_by_one.iter().map(key).collect::<Vec<_>>());
+    assert_eq!(by_four.iter().map(key).collect::<Vec<_>>(), one_by_one.iter().map(key).collect::<Vec<_>>());
     let spec = &c.controllers[0];
     let failed_runs: Vec<u64> =
         one_by_one.iter().filter(|r| r.record.status.name() == "sample_failed").map(|r| r.record.run).collect();
     let picked = [0u64, 5, 6, 11, 17, 23, 31, 39];
     assert!(picked.iter().any(|r| failed_runs.contains(r)), "pick a failed run among {failed_runs:?}");
     assert!(picked.iter().any(|r| !failed_runs.contains(r)));
-    for part in [&picked[..1], &picked[1..4], &picked[2..6], &picked[4..8]] {
+    for part in [&picked[..1], &picked[1..4], &picked[2..6], &picked[4..8], &picked[..], &picked[1..7]] {
         let rows = fly_one_group(&c, part, spec);
         let alone: Vec<_> = part.iter().map(|&r| fly_one(&c, r, spec)).collect();
         assert_eq!(rows.iter().map(key).collect::<Vec<_>>(), alone.iter().map(key).collect::<Vec<_>>());
     }
+}
+
+/// The ensemble traces re-flown in lane groups equal the traces of one-by-one replays,
+/// bit for bit: drawn runs (four- and eight-lane groups, a partial one), failed draws
+/// between them (an empty trace), and the sampled-data loop of flight_hardware.yaml.
+#[test]
+fn traces_flown_in_lane_groups_are_the_one_by_one_traces() {
+    use prox_mc::campaign::{fly_replay_every, fly_replay_group};
+    use prox_mc::sim::Trace;
+    let key = |t: &Trace| format!("{:?}", t.rows);
+    let check = |c: &Campaign, runs: &[u64], every: usize| {
+        let grouped = fly_replay_group(c, runs, &c.controllers, every);
+        assert_eq!(grouped.len(), runs.len());
+        let mut rows = 0;
+        for (&run, g) in runs.iter().zip(&grouped) {
+            let (_, alone) = fly_replay_every(c, run, &c.controllers, every);
+            assert_eq!(key(g), key(&alone), "run {run}: the lane group's trace differs from the replay's");
+            rows += g.rows.len();
+        }
+        rows
+    };
+    let mut c = robustness();
+    c.sim.horizon_s = 3.0;
+    c.sim.final_window_s = 1.0;
+    assert!(check(&c, &[0, 1, 2, 3], 50) > 0);
+    assert!(check(&c, &[3, 9, 17, 20, 41, 42, 60, 99], 50) > 0);
+    assert!(check(&c, &[5, 6, 7], 100) > 0);
+    let failing = with_failed_draws();
+    let runs: Vec<u64> = (0..8).collect();
+    let traces = fly_replay_group(&failing, &runs, &failing.controllers, 200);
+    assert!(
+        traces.iter().any(|t| t.rows.is_empty()) && traces.iter().any(|t| !t.rows.is_empty()),
+        "failed and flown draws"
+    );
+    check(&failing, &runs, 200);
+    let mut hw = config::load(&repo().join("campaigns/flight_hardware.yaml")).expect("shipped campaign is valid");
+    hw.sim.horizon_s = 2.0;
+    hw.sim.final_window_s = 0.5;
+    assert!(check(&hw, &[0, 1, 2, 3, 4], 100) > 0);
+}
+
+/// `prox-mc run` with every lane-group width (`PROX_MC_LANE_WIDTH` 1: one by one, 4, and
+/// 8: two interleaved groups of four) writes the same runs.parquet, traces.parquet,
+/// summary.parquet and paired.parquet, byte for byte; any other width is refused with
+/// exit 2, naming the variable and the rule, before anything is written.
+#[test]
+fn every_lane_width_writes_the_same_bytes() {
+    use super::common::{edit, short_smoke, smoke_text, stderr};
+    let tmp = tempfile::tempdir().unwrap();
+    let text =
+        edit(&short_smoke(&smoke_text()), "\nsim:\n", "\nsim:\n  traces: {keep: failed, max_runs: 5, step_s: 0.1}\n");
+    let file = tmp.path().join("widths.yaml");
+    std::fs::write(&file, text).unwrap();
+    let run = |width: &str, out: &std::path::Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_prox-mc"))
+            .args([
+                "run",
+                file.to_str().unwrap(),
+                "--runs",
+                "29",
+                "--out",
+                out.to_str().unwrap(),
+                "--quiet",
+                "--no-plots",
+            ])
+            .env("PROX_MC_LANE_WIDTH", width)
+            .output()
+            .unwrap()
+    };
+    let files = ["runs.parquet", "traces.parquet", "summary.parquet", "paired.parquet"];
+    let mut first: Option<Vec<Vec<u8>>> = None;
+    for width in ["1", "4", "8"] {
+        let out = tmp.path().join(format!("w{width}"));
+        let o = run(width, &out);
+        assert!(matches!(o.status.code(), Some(0 | 1)), "width {width}: {}", stderr(&o));
+        let bytes: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(out.join(f)).unwrap()).collect();
+        match &first {
+            None => first = Some(bytes),
+            Some(one) => {
+                for ((f, a), b) in files.iter().zip(one).zip(&bytes) {
+                    assert!(a == b, "{f} differs at lane width {width} from one by one");
+                }
+            }
+        }
+    }
+    let out = tmp.path().join("w3");
+    let o = run("3", &out);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("PROX_MC_LANE_WIDTH") && e.contains("1, 4 or 8"), "{e}");
+    assert!(!out.exists(), "nothing is written");
 }

@@ -1,6 +1,7 @@
 //! Lanes: the scalar type the physics is written over, so that one source flies one
-//! scenario (`f64`) or four scenarios in lockstep (`WideF64x4`, structure of arrays: each
-//! SIMD lane is one scenario).
+//! scenario (`f64`), four scenarios in lockstep (`WideF64x4`, structure of arrays: each
+//! SIMD lane is one scenario) or eight ([`WideF64x8`]: two four-lane groups interleaved,
+//! see [`pair`]).
 //!
 //! [`Real`] is what the dynamics, the controllers and the closed loop ask of a number:
 //! nalgebra's `SimdRealField` (arithmetic, sqrt, comparisons, selection), per-lane access,
@@ -10,10 +11,18 @@
 //! the batched loop gives the bits of the scalar loop on the same scenario.
 
 use nalgebra::SimdRealField;
+use simba::simd::SimdValue;
 pub use simba::simd::{WideBoolF64x4, WideF64x4};
 use wide::f64x4;
 
-/// A real number on `LANES` lanes (`SimdValue::LANES`): `f64` (one scenario) or [`WideF64x4`] (four).
+pub mod pair;
+pub use pair::Pair;
+
+/// Eight scenarios: two [`WideF64x4`] groups in one instruction stream.
+pub type WideF64x8 = Pair<WideF64x4>;
+
+/// A real number on `LANES` lanes (`SimdValue::LANES`): `f64` (one scenario),
+/// [`WideF64x4`] (four) or [`WideF64x8`] (eight).
 pub trait Real: SimdRealField<Element = f64> + Copy {
     /// Every lane `x`.
     fn splat_f64(x: f64) -> Self;
@@ -146,6 +155,52 @@ impl Real for WideF64x4 {
     }
 }
 
+/// Two groups of four lanes: every operation is [`WideF64x4`]'s on each half.
+impl Real for WideF64x8 {
+    #[inline(always)]
+    fn splat_f64(x: f64) -> Self {
+        Pair(WideF64x4::splat_f64(x), WideF64x4::splat_f64(x))
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> f64 {
+        let n = <WideF64x4 as SimdValue>::LANES;
+        if i < n { self.0.lane(i) } else { self.1.lane(i - n) }
+    }
+    #[inline(always)]
+    fn from_lanes(mut f: impl FnMut(usize) -> f64) -> Self {
+        let n = <WideF64x4 as SimdValue>::LANES;
+        let lo = WideF64x4::from_lanes(&mut f);
+        Pair(lo, WideF64x4::from_lanes(|i| f(i + n)))
+    }
+    #[inline(always)]
+    fn zero_lanes(self) -> u32 {
+        self.0.zero_lanes() | self.1.zero_lanes() << <WideF64x4 as SimdValue>::LANES
+    }
+    #[inline(always)]
+    fn blend(mask: u32, a: Self, b: Self) -> Self {
+        let n = <WideF64x4 as SimdValue>::LANES;
+        Pair(WideF64x4::blend(mask & all_lanes(n), a.0, b.0), WideF64x4::blend(mask >> n, a.1, b.1))
+    }
+    #[inline(always)]
+    fn frexp1(self) -> (Self, Self) {
+        let ((m0, e0), (m1, e1)) = (self.0.frexp1(), self.1.frexp1());
+        (Pair(m0, m1), Pair(e0, e1))
+    }
+    #[inline(always)]
+    fn exp2i(self) -> Self {
+        Pair(self.0.exp2i(), self.1.exp2i())
+    }
+    #[inline(always)]
+    fn hi_word(self) -> Self {
+        Pair(self.0.hi_word(), self.1.hi_word())
+    }
+    #[inline(always)]
+    fn quadrant(self) -> (Self::SimdBool, Self::SimdBool, Self::SimdBool) {
+        let ((a0, b0, c0), (a1, b1, c1)) = (self.0.quadrant(), self.1.quadrant());
+        (Pair(a0, a1), Pair(b0, b1), Pair(c0, c1))
+    }
+}
+
 /// `[a, b, c, d]` as an `f64x4`, assembled in registers.
 #[inline(always)]
 fn lanes_of(a: f64, b: f64, c: f64, d: f64) -> f64x4 {
@@ -207,7 +262,7 @@ fn shift_bits<const RIGHT: bool>(v: f64x4) -> f64x4 {
 }
 
 /// The most lanes any [`Real`] carries (fixed-size per-lane bookkeeping).
-pub const MAX_LANES: usize = 4;
+pub const MAX_LANES: usize = 8;
 
 /// Every lane `x` (shorthand for [`Real::splat_f64`]).
 #[inline(always)]
@@ -232,6 +287,7 @@ pub fn all_lanes(lanes: usize) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{SimdComplexField, SimdPartialOrd, SimdValue};
 
     #[test]
     fn lanes_are_assembled_in_order_and_read_back() {
@@ -245,6 +301,47 @@ mod tests {
         assert!(b[3].is_nan());
         assert_eq!(f64::blend(1, 2.0, 3.0), 2.0);
         assert_eq!(f64::blend(0, 2.0, 3.0), 3.0);
+    }
+
+    #[test]
+    fn eight_lanes_are_two_groups_of_four_in_order() {
+        let x = [1.5, -2.0, 0.0, 7e300, -0.0, 3.25, f64::NAN, 1e-310];
+        let v = WideF64x8::from_lanes(|i| x[i]);
+        assert_eq!(<WideF64x8 as SimdValue>::LANES, 8);
+        for (i, xi) in x.iter().enumerate() {
+            assert_eq!(v.lane(i).to_bits(), xi.to_bits(), "lane {i}");
+            assert_eq!(v.extract(i).to_bits(), xi.to_bits(), "lane {i}");
+        }
+        assert_eq!(v.zero_lanes(), 0b0001_0100);
+        let w = WideF64x8::splat_f64(9.0);
+        let b = WideF64x8::blend(0b1010_0110, v, w);
+        let expect = |i: usize| if 0b1010_0110u32 >> i & 1 == 1 { x[i] } else { 9.0 };
+        assert!((0..8).all(|i| b.lane(i).to_bits() == expect(i).to_bits()));
+        // comparisons and selections keep lane order across the halves
+        let gt = v.simd_gt(WideF64x8::splat_f64(0.0));
+        assert_eq!(simba::simd::SimdBool::bitmask(gt), 0b1010_1001);
+        // every operation of a lane gives the bits of the scalar operation
+        let y = WideF64x8::from_lanes(|i| [0.3, 7.0, -1.5, 2.0, 1e-300, -4.0, 5.0, 0.125][i]);
+        let ops = [(v + y, 0), (v - y, 1), (v * y, 2), (v / y, 3)];
+        for (r, op) in ops {
+            for (i, xi) in x.iter().enumerate() {
+                let s = [xi + y.lane(i), xi - y.lane(i), xi * y.lane(i), xi / y.lane(i)][op];
+                assert_eq!(r.lane(i).to_bits(), s.to_bits(), "op {op}, lane {i}");
+            }
+        }
+        let root = y.simd_abs().simd_sqrt();
+        assert!((0..8).all(|i| root.lane(i).to_bits() == y.lane(i).abs().sqrt().to_bits()));
+        let (m, e) = WideF64x8::from_lanes(|i| y.lane(i).abs()).frexp1();
+        for i in 0..8 {
+            let (ms, es) = y.lane(i).abs().frexp1();
+            assert_eq!((m.lane(i).to_bits(), e.lane(i).to_bits()), (ms.to_bits(), es.to_bits()), "lane {i}");
+        }
+        let q = WideF64x8::from_lanes(|i| i as f64).quadrant();
+        for i in 0..8 {
+            let (a, b, c) = (i as f64).quadrant();
+            let bit = |m: Pair<WideBoolF64x4>| simba::simd::SimdBool::bitmask(m) >> i & 1 == 1;
+            assert_eq!((bit(q.0), bit(q.1), bit(q.2)), (a, b, c), "lane {i}");
+        }
     }
 
     #[test]
