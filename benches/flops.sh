@@ -15,8 +15,9 @@ work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 for c in aft pd_hinf; do
   other=$([ "$c" = aft ] && echo pd_hinf || echo aft)
-  # one controller, no threshold gates (they may name the other controller)
-  grep -v "^  $other:" campaigns/robustness.yaml | sed '/^thresholds:/,$d' > "$work/$c.yaml"
+  # one controller, no threshold gates (they may name the other controller), and no
+  # ensemble traces (their re-flight of the runs would be counted as the campaign's)
+  grep -v -e "^  $other:" -e "^  traces:" campaigns/robustness.yaml | sed '/^thresholds:/,$d' > "$work/$c.yaml"
   for n in 4 8; do
     valgrind --tool=callgrind --dump-instr=yes --callgrind-out-file="$work/$c.$n" \
       "$bin" run "$work/$c.yaml" --runs "$n" --out "$work/out-$c-$n" --no-plots --quiet >/dev/null 2>&1
