@@ -37,8 +37,13 @@ impl ErrorObserver {
 
     #[inline]
     pub fn sample(&mut self, t_s: f64, e: &Vector3<f64>) {
-        let m = e.amax();
-        let sq = e.norm_squared();
+        self.sample_parts(t_s, e.amax(), e.norm_squared());
+    }
+
+    /// [`ErrorObserver::sample`] with `m = max_i |e_i|` and `sq = |e|^2`, which the loop
+    /// computes on all lanes at once (the same operations, so the same bits).
+    #[inline]
+    pub fn sample_parts(&mut self, t_s: f64, m: f64, sq: f64) {
         match self.prev {
             None => self.settle_s = (m < self.band).then_some(t_s),
             Some((t0, m0, sq0)) => {

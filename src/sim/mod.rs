@@ -7,12 +7,12 @@ use crate::dynamics::disturbance::{HarmonicLanes, Wrenches, scaled_lanes};
 use crate::dynamics::{BodyState, RelativeErrors, relative_errors};
 use crate::hardware::Hardware;
 use crate::integrate::{Ode, OdeState, rk4_step};
-use crate::lanes::{MAX_LANES, Real, WideF64x4, WideF64x8, all_lanes, gather};
+use crate::lanes::{MAX_LANES, Real, WideF64x4, WideF64x8, all_lanes, c, gather};
 use crate::metrics::{EffortSummary, ErrorObserver, ErrorSummary, SafetyObserver, SafetySummary};
 use crate::safety::Safety;
 use crate::scenario::{Scenario, SimOptions};
 use nalgebra::{Matrix3, Quaternion, Vector3};
-use simba::simd::SimdValue;
+use simba::simd::{SimdBool, SimdValue};
 use std::cell::Cell;
 
 pub mod sampled;
@@ -846,20 +846,32 @@ impl Scorer {
         let Step { k, t, finite, aux, .. } = s;
         let e = &aux.errors;
         let norms = [e.r_e.norm(), e.v_e.norm(), e.w_e.norm()];
+        // bit `i`: lane `i` is not finite or not within a sanity bound (`<=` is false for
+        // NaN), found on all lanes at once; `divergence` is asked only there, for the
+        // reason (the same conditions, so the same verdicts)
+        let b = &self.opts.divergence;
+        let suspect = [b.r_e_m, b.v_e_m_s, b.w_e_rad_s]
+            .into_iter()
+            .zip(&norms)
+            .fold(!finite, |m, (bound, v)| m | !(v.simd_le(c(bound)).bitmask() as u32));
         let [d, d_dot, axis] = approach(s.chaser, s.target, &e.n, s.axis_t);
         // on all lanes at once: |d|, d . axis and d . d_dot
         let (dist, along, rate) = (d.norm(), d.dot(&axis), d.dot(&d_dot));
+        // max_i |e_i| and |e|^2 of the four errors, on all lanes at once
+        let parts = [e.q_e.imag(), e.w_e, e.r_e, e.v_e].map(|v| (v.amax(), v.norm_squared()));
         for i in 0..self.lanes {
             if self.flying >> i & 1 == 0 {
                 continue;
             }
-            if let Some(reason) = divergence(finite >> i & 1 == 1, norms.map(|v| v.lane(i)), &self.opts) {
+            if suspect >> i & 1 == 1
+                && let Some(reason) = divergence(finite >> i & 1 == 1, norms.map(|v| v.lane(i)), &self.opts)
+            {
                 self.diverged[i] = Some(RunStatus::Diverged { at_s: t, reason });
                 self.flying &= !(1 << i);
                 continue;
             }
-            for (o, v) in self.observers[i].iter_mut().zip([e.q_e.imag(), e.w_e, e.r_e, e.v_e]) {
-                o.sample(t, &lane_vector(&v, i));
+            for (o, (m, sq)) in self.observers[i].iter_mut().zip(&parts) {
+                o.sample_parts(t, m.lane(i), sq.lane(i));
             }
             self.f_peak[i] = self.f_peak[i].max(aux.f_norm_n.lane(i));
             self.tau_peak[i] = self.tau_peak[i].max(aux.tau_norm_nm.lane(i));
