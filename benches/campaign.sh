@@ -39,6 +39,9 @@ if [ -n "${BASELINE:-}" ]; then
   trap 'git worktree remove --force "$work/baseline-src" 2>/dev/null; rm -rf "$work"' EXIT
   (cd "$work/baseline-src" && cargo build --locked --quiet --bin prox-mc)
   cp "$CARGO_TARGET_DIR/debug/prox-mc" "$work/prox-mc-baseline"
+  # Both trees share the build script's output (one package): make it run again here, so
+  # that this tree's binary records this tree's commit (src/build.rs), not the baseline's.
+  touch src/build.rs
   builds=(baseline current)
   echo "baseline: $(git log -1 --format='%h %s' "$rev" | cut -c1-80)"
 fi
