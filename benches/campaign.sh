@@ -15,7 +15,7 @@
 #                                       # this tree against another commit, in one run
 #                                       # on this machine (README, "Speed and memory")
 #
-# Prints one markdown row per size: runs, wall s, pairs/s, threads, CPU-to-wall speedup,
+# Prints one markdown row per size (per build and round with BASELINE): runs, wall s, pairs/s, threads, CPU-to-wall speedup,
 # the time spent on sensitivity.parquet, the figures and report.html (manifest
 # `figures_wall_s`) and its share of the whole command, the peak resident set at the end
 # of the flight (manifest `vm_hwm_after_flight_kib`, before the statistics phase) and

@@ -93,7 +93,7 @@ fn campaign(c: &mut Criterion) {
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     for (label, threads) in [("threads_1", 1), ("threads_all", all)] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
-        // What `prox-mc run` does: whole lane groups of eight runs to rayon.
+        // What `prox-mc run` does: whole lane groups (sim::LANE_GROUP runs) to rayon.
         g.bench_function(label, |b| {
             b.iter_batched(
                 || (),

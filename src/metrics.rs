@@ -41,7 +41,10 @@ impl ErrorObserver {
     }
 
     /// [`ErrorObserver::sample`] with `m = max_i |e_i|` and `sq = |e|^2`, which the loop
-    /// computes on all lanes at once (the same operations, so the same bits).
+    /// computes on all lanes at once: the same operations, so the same bits for finite
+    /// errors (wide's four-lane `max` and `f64::max` differ only where a component is
+    /// NaN). The loop samples only lanes whose state is finite and within the sanity
+    /// bounds, where every error is finite.
     #[inline]
     pub fn sample_parts(&mut self, t_s: f64, m: f64, sq: f64) {
         match self.prev {

@@ -1,7 +1,7 @@
 //! Chunks and shards of a campaign's runs, and the parallel flight of chunk after chunk.
 //!
-//! Runs are flown in chunks of [`CHUNK_RUNS`]: rayon flies a chunk's lane groups (eight
-//! consecutive runs, `sim::lane_width`, flown in lockstep on SIMD lanes by `sim::fly_lanes`, bit for bit
+//! Runs are flown in chunks of [`CHUNK_RUNS`]: rayon flies a chunk's lane groups (four
+//! consecutive runs by default, `sim::lane_width`, flown in lockstep on SIMD lanes by `sim::fly_lanes`, bit for bit
 //! what one-by-one flights give) in parallel, and `collect` puts them back in run order.
 //! So the rows of a chunk do not depend on the thread count or on which run finished
 //! first, and memory holds one chunk, not the campaign.

@@ -213,7 +213,18 @@ pub fn fly_replay_group(campaign: &Campaign, runs: &[u64], specs: &[ControllerSp
         traces
     });
     drop(_quiet);
-    let Ok(flown) = flown else { return alone() };
+    let flown = match flown {
+        Ok(flown) => flown,
+        Err(payload) => {
+            let runs: Vec<String> = ok.iter().map(|(run, _)| run.to_string()).collect();
+            eprintln!(
+                "warning: the lane group re-flying the traces of runs {} panicked; they are flown one by one: {}",
+                runs.join(", "),
+                panic_message(payload.as_ref())
+            );
+            return alone();
+        }
+    };
     let mut flown = flown.into_iter();
     drawn
         .iter()

@@ -502,11 +502,14 @@ pub struct SampleHardware<'a> {
 pub trait Observer {
     fn wants(&self, step: usize) -> bool;
     fn sample(&mut self, controller: ControllerKind, s: &Sample<'_>);
-    /// A sample of lane `lane` of a lane group; an observer of one run ignores the lane.
+    /// A sample of lane `lane` of a lane group. An observer of one run sees lane 0 only
+    /// (the scalar loop's one lane), so that other lanes never interleave into its rows;
+    /// [`LaneTraces`] keeps every lane.
     #[inline]
     fn sample_lane(&mut self, lane: usize, controller: ControllerKind, s: &Sample<'_>) {
-        let _ = lane;
-        self.sample(controller, s)
+        if lane == 0 {
+            self.sample(controller, s)
+        }
     }
 }
 
