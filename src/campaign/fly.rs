@@ -60,6 +60,14 @@ pub fn fly_one_group(campaign: &Campaign, runs: &[u64], spec: &ControllerSpec) -
 /// The records are the same bits either way.
 const SCALAR_UP_TO: usize = 2;
 
+/// Whether the drawn scenarios `ok` fly as one lane group: more than [`SCALAR_UP_TO`] of
+/// them, on one control schedule (lanes fly one; a group whose drawn schedules differ
+/// flies one by one, the same bits either way).
+fn flies_as_lanes(campaign: &Campaign, ok: &[(u64, &Scenario)]) -> bool {
+    let schedule = |s: &Scenario| s.hardware.flight_software.map(|f| f.schedule(campaign.sim.step_s));
+    ok.len() > SCALAR_UP_TO && ok.iter().all(|(_, s)| schedule(s) == schedule(ok[0].1))
+}
+
 /// Fly the drawn scenarios of a group with `spec` in lockstep (one by one when there are
 /// at most [`SCALAR_UP_TO`]); the ones that failed to
 /// draw get their `sample_failed` row. A panic anywhere in the group flies each run
@@ -84,11 +92,7 @@ fn fly_drawn_group(
             if let Some(run) = fault_panic_group().filter(|f| ok.iter().any(|(run, _)| run == f)) {
                 panic!("fault injected by PROX_MC_FAULT_PANIC_GROUP={run}");
             }
-            // lanes fly one control schedule: a group whose drawn schedules differ flies
-            // one by one (the same bits either way)
-            let schedule = |s: &Scenario| s.hardware.flight_software.map(|f| f.schedule(campaign.sim.step_s));
-            let one_schedule = ok.iter().all(|(_, s)| schedule(s) == schedule(ok[0].1));
-            if ok.len() <= SCALAR_UP_TO || !one_schedule {
+            if !flies_as_lanes(campaign, &ok) {
                 ok.iter().map(|(run, scenario)| fly(*run, scenario, spec, &campaign.sim)).collect()
             } else {
                 fly_lanes(&ok, spec, &campaign.sim)
@@ -196,8 +200,7 @@ pub fn fly_replay_group(campaign: &Campaign, runs: &[u64], specs: &[ControllerSp
     let drawn: Vec<(u64, Option<Scenario>)> =
         runs.iter().map(|&run| (run, campaign.spec.draw(campaign.seed, run).ok())).collect();
     let ok: Vec<(u64, &Scenario)> = drawn.iter().filter_map(|(run, d)| Some((*run, d.as_ref()?))).collect();
-    let schedule = |s: &Scenario| s.hardware.flight_software.map(|f| f.schedule(campaign.sim.step_s));
-    if ok.len() <= SCALAR_UP_TO || !ok.iter().all(|(_, s)| schedule(s) == schedule(ok[0].1)) {
+    if !flies_as_lanes(campaign, &ok) {
         return alone();
     }
     let _quiet = QuietPanics::new();

@@ -219,16 +219,22 @@ fn check_version(text: &str, name: &str) -> Result<(), String> {
     ))
 }
 
-/// The manifest.json of directory `dir`: `None` when there is none; the reason when it
-/// cannot be trusted (not JSON, another manifest version, missing or unknown fields).
-pub fn read(dir: &Path) -> Result<Option<Manifest>, String> {
-    let path = dir.join("manifest.json");
-    let text = match std::fs::read_to_string(&path) {
+/// The text of `dir`'s manifest.json, of this manifest version: `None` when there is none;
+/// the reason when it cannot be read or is of another version.
+fn manifest_text(dir: &Path) -> Result<Option<String>, String> {
+    let text = match std::fs::read_to_string(dir.join("manifest.json")) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(format!("its manifest.json cannot be read ({e})")),
     };
     check_version(&text, "manifest.json")?;
+    Ok(Some(text))
+}
+
+/// The manifest.json of directory `dir`: `None` when there is none; the reason when it
+/// cannot be trusted (not JSON, another manifest version, missing or unknown fields).
+pub fn read(dir: &Path) -> Result<Option<Manifest>, String> {
+    let Some(text) = manifest_text(dir)? else { return Ok(None) };
     let bad =
         |e: serde_json::Error| format!("its manifest.json (manifest version {MANIFEST_VERSION}) is malformed: {e}");
     Ok(Some(match serde_json::from_str::<StateOf>(&text).map_err(bad)?.state {
@@ -240,13 +246,7 @@ pub fn read(dir: &Path) -> Result<Option<Manifest>, String> {
 /// The manifest.json of the tune directory `dir`: `None` when there is none; the reason
 /// when it cannot be trusted (not JSON, another manifest version, not a tune manifest).
 pub fn read_tune(dir: &Path) -> Result<Option<TuneManifest>, String> {
-    let path = dir.join("manifest.json");
-    let text = match std::fs::read_to_string(&path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(format!("its manifest.json cannot be read ({e})")),
-    };
-    check_version(&text, "manifest.json")?;
+    let Some(text) = manifest_text(dir)? else { return Ok(None) };
     serde_json::from_str(&text).map(Some).map_err(|e| {
         format!("its manifest.json is not that of a prox-mc tune (manifest version {MANIFEST_VERSION}): {e}")
     })

@@ -12,15 +12,29 @@ fn prox_mc(args: &[&str]) -> (std::process::Output, Duration) {
     (o, t0.elapsed())
 }
 
+/// The (file, substring of its error) pairs of a corpus's `expected.tsv`.
+fn listed_cases(list: &str) -> Vec<(&str, &str)> {
+    list.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()).map(|l| l.split_once('\t').unwrap()).collect()
+}
+
+/// `prox-mc args` (command first) refuses corpus file `name`: exit 2 within a second, with
+/// `needle` in its error, no panic, and nothing at `out`.
+fn assert_refused_fast(args: &[&str], name: &str, needle: &str, out: &std::path::Path) {
+    let cmd = args[0];
+    let (o, took) = prox_mc(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{cmd} {name}: exit {:?}\n{err}", o.status.code());
+    assert!(err.contains(needle), "{cmd} {name}: {needle:?} not in\n{err}");
+    assert!(!err.contains("panicked"), "{cmd} {name} panicked:\n{err}");
+    assert!(took < Duration::from_secs(1), "{cmd} {name} took {took:?}");
+    assert!(!out.exists(), "{cmd} {name} wrote {}", out.display());
+}
+
 #[test]
 fn every_malformed_input_exits_2_fast_with_a_message_and_writes_nothing() {
     let corpus = repo().join("tests/corpus");
     let list = read(&corpus.join("expected.tsv"));
-    let cases: Vec<(&str, &str)> = list
-        .lines()
-        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-        .map(|l| l.split_once('\t').unwrap())
-        .collect();
+    let cases = listed_cases(&list);
     assert!(cases.len() >= 30, "the corpus has {} inputs", cases.len());
     let tmp = tempfile::tempdir().unwrap();
     for (name, needle) in cases {
@@ -35,13 +49,7 @@ fn every_malformed_input_exits_2_fast_with_a_message_and_writes_nothing() {
             if cmd == "run" {
                 args.push("--quiet");
             }
-            let (o, took) = prox_mc(&args);
-            let err = stderr(&o);
-            assert_eq!(o.status.code(), Some(2), "{cmd} {name}: exit {:?}\n{err}", o.status.code());
-            assert!(err.contains(needle), "{cmd} {name}: {needle:?} not in\n{err}");
-            assert!(!err.contains("panicked"), "{cmd} {name} panicked:\n{err}");
-            assert!(took < Duration::from_secs(1), "{cmd} {name} took {took:?}");
-            assert!(!out.exists(), "{cmd} {name} wrote {}", out.display());
+            assert_refused_fast(&args, name, needle, &out);
         }
     }
 }
@@ -78,11 +86,7 @@ fn an_oversized_file_and_an_output_path_that_is_a_file_exit_2() {
 fn every_refused_tune_file_exits_2_fast_with_its_rule_and_writes_nothing() {
     let corpus = repo().join("tests/corpus_tune");
     let list = read(&corpus.join("expected.tsv"));
-    let cases: Vec<(&str, &str)> = list
-        .lines()
-        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-        .map(|l| l.split_once('\t').unwrap())
-        .collect();
+    let cases = listed_cases(&list);
     assert!(cases.len() >= 3, "the tune corpus has {} inputs", cases.len());
     let listed: Vec<String> = std::fs::read_dir(&corpus)
         .unwrap()
@@ -100,13 +104,7 @@ fn every_refused_tune_file_exits_2_fast_with_its_rule_and_writes_nothing() {
             if cmd == "tune" {
                 args.extend(["--out", out.to_str().unwrap(), "--quiet"]);
             }
-            let (o, took) = prox_mc(&args);
-            let err = stderr(&o);
-            assert_eq!(o.status.code(), Some(2), "{cmd} {name}: exit {:?}\n{err}", o.status.code());
-            assert!(err.contains(needle), "{cmd} {name}: {needle:?} not in\n{err}");
-            assert!(!err.contains("panicked"), "{cmd} {name} panicked:\n{err}");
-            assert!(took < Duration::from_secs(1), "{cmd} {name} took {took:?}");
-            assert!(!out.exists(), "{cmd} {name} wrote {}", out.display());
+            assert_refused_fast(&args, name, needle, &out);
         }
     }
 }
