@@ -15,18 +15,18 @@ pub trait OdeState: Copy {
 }
 
 impl<T: Real, const N: usize> OdeState for nalgebra::SVector<T, N> {
-    #[inline]
+    #[inline(always)]
     fn add_scaled(&self, d: &Self, h: f64) -> Self {
         self + d * c::<T>(h)
     }
 
     /// Branch-free: the sum of `x * 0` is 0 exactly when every `x` is finite.
-    #[inline]
+    #[inline(always)]
     fn finite_lanes(&self) -> u32 {
         (self * T::zero()).sum().zero_lanes()
     }
 
-    #[inline]
+    #[inline(always)]
     fn blend(&self, mask: u32, other: &Self) -> Self {
         self.zip_map(other, |a, b| T::blend(mask, a, b))
     }
@@ -48,7 +48,7 @@ pub trait Ode {
 pub const RK4_REAL_AXIS_LIMIT: f64 = 2.785_293_563_405_282;
 
 /// One RK4 step from `(t, x)` given the already evaluated first stage `k1 = f(t, x)`.
-#[inline]
+#[inline(always)]
 pub fn rk4_step<S: Ode>(sys: &S, t: f64, x: &S::State, k1: &S::State, h: f64) -> S::State {
     let half = 0.5 * h;
     let (k2, _) = sys.deriv(t + half, &x.add_scaled(k1, half));

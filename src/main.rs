@@ -234,6 +234,10 @@ fn main() -> ExitCode {
         let rule = "the lane-group width must be 1, 4 or 8 (README, \"Benchmarks, profile and step size\")";
         return fail(Error::refused("PROX_MC_LANE_WIDTH", format!("= {value:?}"), rule));
     }
+    if let Err((value, rule)) = prox_mc::sim::instruction_set() {
+        let rule = format!("{rule} (README, \"Benchmarks, profile and step size\")");
+        return fail(Error::refused("PROX_MC_ISA", format!("= {value:?}"), rule));
+    }
     match cli.command {
         Command::Sim { file, out, force, no_plots } => {
             done(cmd::sim::sim(&file, out.as_deref(), force, no_plots), |o| (cmd::sim::report(o), true))

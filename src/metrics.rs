@@ -35,7 +35,7 @@ impl ErrorObserver {
         Self { band, window_start_s, prev: None, settle_s: None, peak: 0.0, sq_integral: 0.0, window_s: 0.0 }
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn sample(&mut self, t_s: f64, e: &Vector3<f64>) {
         self.sample_parts(t_s, e.amax(), e.norm_squared());
     }
@@ -45,7 +45,7 @@ impl ErrorObserver {
     /// errors (wide's four-lane `max` and `f64::max` differ only where a component is
     /// NaN). The loop samples only lanes whose state is finite and within the sanity
     /// bounds, where every error is finite.
-    #[inline]
+    #[inline(always)]
     pub fn sample_parts(&mut self, t_s: f64, m: f64, sq: f64) {
         match self.prev {
             None => self.settle_s = (m < self.band).then_some(t_s),
@@ -118,7 +118,7 @@ pub struct SafetySummary {
 
 /// The time in `[t0, t0 + dt]` where a linearly interpolated `g` is positive, for
 /// `g(t0) = g0`, `g(t0 + dt) = g1`.
-#[inline]
+#[inline(always)]
 pub fn time_positive(g0: f64, g1: f64, dt: f64) -> f64 {
     match (g0 > 0.0, g1 > 0.0) {
         (true, true) => dt,
@@ -144,7 +144,7 @@ struct Previous {
 }
 
 /// The closing speed `-d . d_dot / |d|` [m/s] of `rate = d . d_dot` at distance `dist`.
-#[inline]
+#[inline(always)]
 fn closing(rate: f64, dist: f64) -> f64 {
     if dist > 0.0 { -rate / dist } else { 0.0 }
 }
@@ -182,14 +182,14 @@ impl SafetyObserver {
     /// The sample at `t_s` [s]: separation `d` [m] (chaser mass centre minus target mass
     /// centre), its inertial rate of change `d_dot` [m/s] and the unit docking axis
     /// `axis`, all in one frame.
-    #[inline]
+    #[inline(always)]
     pub fn sample(&mut self, t_s: f64, d: &Vector3<f64>, d_dot: &Vector3<f64>, axis: &Vector3<f64>) {
         self.sample_parts(t_s, d, d.norm(), d.dot(axis), d.dot(d_dot));
     }
 
     /// [`SafetyObserver::sample`] with the scalars the loop computes on all lanes at once:
     /// `dist = |d|`, `along = d . axis` [m] and `rate = d . d_dot` [m^2/s].
-    #[inline]
+    #[inline(always)]
     pub fn sample_parts(&mut self, t_s: f64, d: &Vector3<f64>, dist: f64, along: f64, rate: f64) {
         let inside = self.radius_m - dist;
         let violation = inside.min(dist * self.cos_half_angle - along);

@@ -112,15 +112,30 @@ pub fn sig_alpha<T: Real>(x: T, alpha: f64) -> T {
     (-p).select(x.simd_lt(T::zero()), p)
 }
 
+/// `expm1(u)` for `|u| <= ln2/2`: the `k = 0` form of [`exp`], `u + u c / (2 - c)`.
+#[inline(always)]
+fn expm1_near_zero<T: Real>(u: T) -> T {
+    let cc = exp_c(u);
+    u + (u * cc) / (c::<T>(2.0) - cc)
+}
+
 /// `tanh(y)`, fdlibm's `s_tanh.c` form `-t / (t + 2)` with `t = expm1(-2|y|)`.
 #[inline(always)]
 pub fn tanh<T: Real>(y: T) -> T {
     let a = y.simd_abs();
     let u = a * c(-2.0);
-    // expm1(u): for |u| <= ln2/2 the k = 0 form of exp, exact in relative terms; else exp - 1
-    let cc = exp_c(u);
-    let small = u + (u * cc) / (c::<T>(2.0) - cc);
-    let t = small.select(a.simd_lt(c(0.5 * 0.346_573_590_279_972_65)), exp(u) - T::one());
+    // expm1(u): for |u| <= ln2/2 the k = 0 form of exp, exact in relative terms; else exp - 1.
+    // Where every lane takes the same form, only that one is computed (the selection would
+    // return it bit for bit); the loop's rate and velocity errors do, except while they
+    // cross the threshold.
+    let near = a.simd_lt(c(0.5 * 0.346_573_590_279_972_65));
+    let t = if near.all() {
+        expm1_near_zero(u)
+    } else if near.none() {
+        exp(u) - T::one()
+    } else {
+        expm1_near_zero(u).select(near, exp(u) - T::one())
+    };
     // t <= 0, so |t| = -t; |t| keeps tanh(+0) = +0 (and the sign of y is copied)
     let r = t.simd_abs() / (t + c(2.0));
     let r = T::one().select(a.simd_gt(c(22.0)), r);

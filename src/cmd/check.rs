@@ -148,13 +148,14 @@ fn report_campaign(o: &CheckOutcome) -> String {
         );
     }
     out += &format!(
-        "# valid. estimated run time: {:.1} s ({} runs x {:.1} ms per run with {} controller(s), timed on {}, on {} thread(s))\n",
+        "# valid. estimated run time: {:.1} s ({} runs x {:.1} ms per run with {} controller(s), timed on {}, on {} thread(s), {} loop)\n",
         o.estimate_s,
         o.campaign.runs,
         o.run_s * 1e3,
         o.campaign.controllers.len(),
         if o.timed_runs == 1 { "run 0".to_string() } else { format!("runs 0-{}", o.timed_runs - 1) },
-        o.threads
+        o.threads,
+        crate::sim::instruction_set().map_or("x86-64-v3", |isa| isa.name()),
     );
     out += &planning(&o.campaign);
     out

@@ -241,13 +241,13 @@ impl<T: Real> Aft<T> {
     /// The self-adjustment function `chi = 1 + sigma1 - exp(-sigma2 t)`, with the sign of
     /// the exponent corrected (NOTES typo 2) so that `sigma1 <= chi <= 1 + sigma1`
     /// (Remark 1). One `exp` per evaluation, shared by every lane (same `t`, same gains).
-    #[inline]
+    #[inline(always)]
     pub fn chi(&self, t_s: f64) -> f64 {
         1.0 + self.g.sigma1 - (-self.g.sigma2 * t_s).exp()
     }
 
     /// The regressor `Y = -w^x L(w) - L(w^x w_e)` of eq. (23).
-    #[inline]
+    #[inline(always)]
     pub fn regressor(w_b: &Vector3<T>, w_e: &Vector3<T>) -> Matrix3x6<T> {
         -skew(w_b) * l_matrix(w_b) - l_matrix(&w_b.cross(w_e))
     }
@@ -264,6 +264,7 @@ impl<T: Real> Controller<T> for Aft<T> {
     }
 
     /// Eqs. (23)-(30).
+    #[inline(always)]
     fn command(&self, m: &Measurement<T>, a: &Self::Adaptive) -> (Wrench<T>, Self::Adaptive) {
         let g = &self.g;
         let k = c::<T>;

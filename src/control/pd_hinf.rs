@@ -97,6 +97,7 @@ impl<T: Real> Controller<T> for PdHinf {
         SVector::zeros()
     }
 
+    #[inline(always)]
     fn command(&self, m: &Measurement<T>, _a: &Self::Adaptive) -> (Wrench<T>, Self::Adaptive) {
         let g = &self.g;
         let (q_e, s_e) = (m.q_e.imag(), m.q_e.w);

@@ -90,7 +90,7 @@ pub struct BodyState<T = f64> {
 
 impl<T: Real> BodyState<T> {
     /// `self + h d`, component-wise (used by the integrator's stages).
-    #[inline]
+    #[inline(always)]
     pub fn add_scaled(&self, d: &Self, h: f64) -> Self {
         let h = c::<T>(h);
         Self {
@@ -105,14 +105,14 @@ impl<T: Real> BodyState<T> {
     /// for a finite `x` and NaN for an infinite or NaN one, so the sum is 0 exactly when
     /// all are finite (a chained iterator with an early exit cost 9% of a run's
     /// instructions).
-    #[inline]
+    #[inline(always)]
     pub fn finite_lanes(&self) -> u32 {
         let z = T::zero();
         ((self.r_b * z).sum() + (self.v_b * z).sum() + (self.q_bi.coords * z).sum() + (self.w_b * z).sum()).zero_lanes()
     }
 
     /// Lane `i` from `self` where bit `i` of `mask` is set, else from `other`.
-    #[inline]
+    #[inline(always)]
     pub fn blend(&self, mask: u32, other: &Self) -> Self {
         let b = |a: T, o: T| T::blend(mask, a, o);
         Self {
@@ -147,7 +147,7 @@ impl PartialEq for BodyState<f64> {
 
 impl BodyState<f64> {
     /// True when every component is finite.
-    #[inline]
+    #[inline(always)]
     pub fn is_finite(&self) -> bool {
         self.finite_lanes() == 1
     }
@@ -216,7 +216,7 @@ pub fn rotational_energy(mp: &MassProperties, x: &BodyState) -> f64 {
 
 /// Renormalise the attitude quaternion after a step (the integrator does not preserve
 /// the unit norm exactly).
-#[inline]
+#[inline(always)]
 pub fn renormalise<T: Real>(x: &mut BodyState<T>) {
     x.q_bi = x.q_bi.normalize();
 }

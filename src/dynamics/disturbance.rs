@@ -30,7 +30,7 @@ pub struct Harmonic {
 }
 
 impl Harmonic {
-    #[inline]
+    #[inline(always)]
     fn at(&self, t_s: f64) -> Vector3<f64> {
         HarmonicLanes::gather(|_| *self).at(t_s)
     }
@@ -59,7 +59,7 @@ impl<T: Real> HarmonicLanes<T> {
 
     /// `[a1 cos(w t + phi), a2 sin(w t + phi), a3 sin(w t + phi)]` at `t_s` [s], by the
     /// kernel of [`crate::transcendental::sin_cos`] (the same bits on every lane type).
-    #[inline]
+    #[inline(always)]
     pub fn at(&self, t_s: f64) -> Vector3<T> {
         let (s, c) = transcendental::sin_cos(self.frequency_rad_s * T::splat_f64(t_s) + self.phase_rad);
         Vector3::new(self.amplitude.x * c, self.amplitude.y * s, self.amplitude.z * s)
@@ -80,27 +80,27 @@ impl Disturbance {
     /// `(d_f [N], d_tau [N m])` at time `t_s` for chaser velocity `v_b` [m/s] and rate
     /// `w_b` [rad/s]. In Case 1 the factors `1 + |v|^2` and `1 + |w|^2` are taken, as in
     /// the paper, as pure numbers in SI units.
-    #[inline]
+    #[inline(always)]
     pub fn at(&self, t_s: f64, v_b: &Vector3<f64>, w_b: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
         self.scaled(self.harmonics(t_s), v_b, w_b)
     }
 
     /// [N], [N m] The time-only part of [`Disturbance::at`]: the force and torque
     /// harmonics at `t_s`.
-    #[inline]
+    #[inline(always)]
     pub fn harmonics(&self, t_s: f64) -> (Vector3<f64>, Vector3<f64>) {
         (self.force.at(t_s), self.torque.at(t_s))
     }
 
     /// [`Disturbance::at`] from the harmonics at the same time: the state-dependent
     /// factors `1 + |v|^2` and `1 + |w|^2` of Case 1, or none for Case 2.
-    #[inline]
+    #[inline(always)]
     pub fn scaled(&self, harmonics: Wrenches<f64>, v_b: &Vector3<f64>, w_b: &Vector3<f64>) -> Wrenches<f64> {
         scaled_lanes(self.state_dependent_lanes(), harmonics, v_b, w_b)
     }
 
     /// 1 for Case 1 (the factors depend on the state), 0 for Case 2.
-    #[inline]
+    #[inline(always)]
     pub fn state_dependent_lanes(&self) -> u32 {
         (self.model == DisturbanceModel::StateDependent) as u32
     }

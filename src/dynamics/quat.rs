@@ -11,14 +11,14 @@ use crate::transcendental;
 use nalgebra::{Matrix3, Matrix3x6, Quaternion, Vector3};
 
 /// Skew-symmetric cross-product matrix `a^x`, so that `a^x b = a x b`.
-#[inline]
+#[inline(always)]
 pub fn skew<T: Real>(a: &Vector3<T>) -> Matrix3<T> {
     let z = T::zero();
     Matrix3::new(z, -a.z, a.y, a.z, z, -a.x, -a.y, a.x, z)
 }
 
 /// `R(Q) = (s^2 - q.q) I + 2 q q^T + 2 s q^x`: body-frame components to inertial.
-#[inline]
+#[inline(always)]
 pub fn rot_body_to_inertial<T: Real>(q: &Quaternion<T>) -> Matrix3<T> {
     let v = q.imag();
     let s = q.w;
@@ -28,14 +28,14 @@ pub fn rot_body_to_inertial<T: Real>(q: &Quaternion<T>) -> Matrix3<T> {
 
 /// Attitude kinematics, eqs. (2) and (6): `Q_dot = 1/2 Q (x) [w, 0]`, with `w` the body
 /// rate in the body frame [rad/s].
-#[inline]
+#[inline(always)]
 pub fn kinematics<T: Real>(q: &Quaternion<T>, w_b: &Vector3<T>) -> Quaternion<T> {
     q * Quaternion::from_parts(T::zero(), *w_b) * c::<T>(0.5)
 }
 
 /// Attitude error of eq. (13), `Q_e = Q_t^* (x) Q`, with the printed typo fixed: the vector
 /// part is `s_t q - s q_t - q_t^x q` (the paper prints `s_t q - s_t q_t - ...`).
-#[inline]
+#[inline(always)]
 pub fn attitude_error<T: Real>(q_ti: &Quaternion<T>, q_bi: &Quaternion<T>) -> Quaternion<T> {
     q_ti.conjugate() * q_bi
 }
@@ -44,18 +44,23 @@ pub fn attitude_error<T: Real>(q_ti: &Quaternion<T>, q_bi: &Quaternion<T>) -> Qu
 /// the kernel of [`crate::transcendental::sig_alpha`] (the same bits on every lane type).
 #[inline(always)]
 pub fn sig<T: Real>(b: &Vector3<T>, alpha: f64) -> Vector3<T> {
-    b.map(|v| transcendental::sig_alpha(v, alpha))
+    Vector3::new(
+        transcendental::sig_alpha(b.x, alpha),
+        transcendental::sig_alpha(b.y, alpha),
+        transcendental::sig_alpha(b.z, alpha),
+    )
 }
 
 /// Component-wise `tanh(beta b)`, by [`crate::transcendental::tanh`].
 #[inline(always)]
 pub fn tanh_vec<T: Real>(b: &Vector3<T>, beta: f64) -> Vector3<T> {
-    b.map(|v| transcendental::tanh(c::<T>(beta) * v))
+    let k = c::<T>(beta);
+    Vector3::new(transcendental::tanh(k * b.x), transcendental::tanh(k * b.y), transcendental::tanh(k * b.z))
 }
 
 /// The regressor `L(b)` of the notation section, with `L(b) theta = J b` for
 /// `theta = [J11, J22, J33, J23, J13, J12]`.
-#[inline]
+#[inline(always)]
 pub fn l_matrix<T: Real>(b: &Vector3<T>) -> Matrix3x6<T> {
     let z = T::zero();
     Matrix3x6::new(

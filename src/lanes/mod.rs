@@ -279,7 +279,7 @@ pub fn gather<T: Real, const R: usize, const C: usize>(
 }
 
 /// Bit mask with the lowest `lanes` bits set.
-#[inline]
+#[inline(always)]
 pub fn all_lanes(lanes: usize) -> u32 {
     (1u32 << lanes) - 1
 }

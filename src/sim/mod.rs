@@ -182,7 +182,7 @@ pub struct LoopState<A, T = f64> {
 }
 
 impl<A: OdeState, T: Real> OdeState for LoopState<A, T> {
-    #[inline]
+    #[inline(always)]
     fn add_scaled(&self, d: &Self, h: f64) -> Self {
         Self {
             chaser: self.chaser.add_scaled(&d.chaser, h),
@@ -192,7 +192,7 @@ impl<A: OdeState, T: Real> OdeState for LoopState<A, T> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn finite_lanes(&self) -> u32 {
         self.chaser.finite_lanes()
             & self.target.finite_lanes()
@@ -200,7 +200,7 @@ impl<A: OdeState, T: Real> OdeState for LoopState<A, T> {
             & self.effort.finite_lanes()
     }
 
-    #[inline]
+    #[inline(always)]
     fn blend(&self, mask: u32, other: &Self) -> Self {
         Self {
             chaser: self.chaser.blend(mask, &other.chaser),
@@ -279,15 +279,23 @@ impl<T: Real> Default for HarmonicMemo<T> {
 
 impl<T: Real> HarmonicMemo<T> {
     /// Slot by slot, so that a lookup copies one value rather than the whole memo.
-    #[inline]
+    #[cfg(test)]
     fn get(&self, t_s: f64, compute: impl FnOnce() -> Wrenches<T>) -> Wrenches<T> {
+        self.lookup(t_s).unwrap_or_else(|| self.insert(t_s, compute()))
+    }
+
+    /// The value held for `t_s`, if any.
+    #[inline(always)]
+    fn lookup(&self, t_s: f64) -> Option<Wrenches<T>> {
         let bits = Some(t_s.to_bits());
-        if let Some(k) = (0..2).find(|&k| self.times[k].get() == bits) {
-            return self.values[k].get();
-        }
-        let h = compute();
+        (0..2).find(|&k| self.times[k].get() == bits).map(|k| self.values[k].get())
+    }
+
+    /// Hold `h`, the value at `t_s`, in the older slot, and return it.
+    #[inline(always)]
+    fn insert(&self, t_s: f64, h: Wrenches<T>) -> Wrenches<T> {
         let k = self.oldest.get();
-        self.times[k].set(bits);
+        self.times[k].set(Some(t_s.to_bits()));
         self.values[k].set(h);
         self.oldest.set(1 - k);
         h
@@ -338,7 +346,7 @@ impl<C: Controller<T>, T: Real> ClosedLoop<C, T> {
     }
 
     /// The measurement of Assumption 2 taken from the truth state.
-    #[inline]
+    #[inline(always)]
     pub fn measure(t_s: f64, chaser: &BodyState<T>, e: &RelativeErrors<T>) -> Measurement<T> {
         Measurement {
             t_s,
@@ -365,7 +373,7 @@ impl<C: Controller<T>, T: Real> ClosedLoop<C, T> {
 }
 
 /// Lane `i` of a vector.
-#[inline]
+#[inline(always)]
 fn lane_vector<T: Real>(v: &Vector3<T>, i: usize) -> Vector3<f64> {
     Vector3::new(v.x.lane(i), v.y.lane(i), v.z.lane(i))
 }
@@ -397,7 +405,7 @@ impl<C: Controller<T>, T: Real> Ode for ClosedLoop<C, T> {
         truth_derivative(p, &self.harmonics, t, x, wrench, errors, a_dot)
     }
 
-    #[inline]
+    #[inline(always)]
     fn project(&self, x: &mut Self::State) {
         renormalise(&mut x.chaser);
         renormalise(&mut x.target);
@@ -418,7 +426,12 @@ fn truth_derivative<A: OdeState, T: Real>(
     errors: RelativeErrors<T>,
     a_dot: A,
 ) -> (LoopState<A, T>, LoopAux<T>) {
-    let harmonics = memo.get(t, || (p.force.at(t), p.torque.at(t)));
+    // no closure here: one the compiler does not inline would run outside the loop's
+    // instruction set (see `fly_loop`)
+    let harmonics = match memo.lookup(t) {
+        Some(h) => h,
+        None => memo.insert(t, (p.force.at(t), p.torque.at(t))),
+    };
     let (d_f, d_tau) = scaled_lanes(p.state_dependent, harmonics, &x.chaser.v_b, &x.chaser.w_b);
     let f_norm = wrench.f_b.norm();
     let tau_norm = wrench.tau_b.norm();
@@ -465,7 +478,7 @@ impl Geometry {
 /// chaser frame, on lanes: `d = r - N r_t`, `d_dot = v - N v_t` (both bodies' inertial
 /// position and velocity are written in their own frames, and `N` turns the target's
 /// frame into the chaser's, eq. 13), with the docking axis `N p_t / |p_t|`.
-#[inline]
+#[inline(always)]
 fn approach<T: Real>(
     chaser: &BodyState<T>,
     target: &BodyState<T>,
@@ -686,6 +699,70 @@ pub fn lane_width() -> Result<usize, String> {
         .clone()
 }
 
+/// The instruction set the four-lane flight loop runs on. The binary is built for
+/// x86-64-v3 (AVX2, FMA; `.cargo/config.toml`); its four-lane loop is compiled a second
+/// time with AVX-512 enabled ([`fly_loop_v4`]), which it flies where the CPU has it.
+/// Both give the same bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InstructionSet {
+    /// the build's own: AVX2 and FMA, 16 vector registers
+    X86_64V3,
+    /// AVX-512 F, VL, DQ, BW and CD: 32 vector registers
+    X86_64V4,
+}
+
+impl InstructionSet {
+    /// Its name, as `PROX_MC_ISA` takes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::X86_64V3 => "x86-64-v3",
+            Self::X86_64V4 => "x86-64-v4",
+        }
+    }
+}
+
+/// Whether this CPU (and its OS) has everything [`InstructionSet::X86_64V4`] needs.
+fn cpu_has_x86_64_v4() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx512f")
+            && std::is_x86_feature_detected!("avx512vl")
+            && std::is_x86_feature_detected!("avx512dq")
+            && std::is_x86_feature_detected!("avx512bw")
+            && std::is_x86_feature_detected!("avx512cd")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// The instruction set of the four-lane loop: x86-64-v4 where the CPU has it, else
+/// x86-64-v3, or what the environment variable `PROX_MC_ISA` names (`x86-64-v3`,
+/// `x86-64-v4` or `auto`), read once. For benchmarks and for the tests that compare the
+/// two.
+///
+/// # Errors
+/// The value of `PROX_MC_ISA` and the rule it breaks: a value that names no instruction
+/// set, or `x86-64-v4` on a CPU without it (the binary refuses either at start-up with
+/// exit 2).
+pub fn instruction_set() -> Result<InstructionSet, (String, &'static str)> {
+    type Choice = Result<InstructionSet, (String, &'static str)>;
+    static ISA: std::sync::OnceLock<Choice> = std::sync::OnceLock::new();
+    ISA.get_or_init(|| {
+        let detected = if cpu_has_x86_64_v4() { InstructionSet::X86_64V4 } else { InstructionSet::X86_64V3 };
+        match std::env::var("PROX_MC_ISA") {
+            Err(_) => Ok(detected),
+            Ok(v) => match v.trim() {
+                "auto" => Ok(detected),
+                "x86-64-v3" => Ok(InstructionSet::X86_64V3),
+                "x86-64-v4" if detected == InstructionSet::X86_64V4 => Ok(InstructionSet::X86_64V4),
+                "x86-64-v4" => Err((v, "this CPU lacks one of AVX-512 F, VL, DQ, BW and CD")),
+                _ => Err((v, "must be x86-64-v3, x86-64-v4 or auto")),
+            },
+        }
+    })
+    .clone()
+}
+
 /// Fly up to [`MAX_LANE_GROUP`] scenarios with the same `spec` in lockstep, one per SIMD lane
 /// ([`WideF64x4`] for up to four, [`WideF64x8`] for more), and score each. Every lane
 /// performs the operations of [`fly`] on its scenario (the arithmetic and the kernels of
@@ -748,8 +825,48 @@ fn fly_group<T: Real, O: Observer>(
 }
 
 /// Fly the ideal loop, or the sampled-data loop when the lanes have flight software (all
-/// or none of them, with one schedule: `campaign` groups them so).
+/// or none of them, with one schedule: `campaign` groups them so), four-lane groups on
+/// the instruction set of [`instruction_set`].
 fn fly_loop<C: Controller<T>, T: Real, O: Observer>(
+    sys: ClosedLoop<C, T>,
+    hardware: &[&Hardware],
+    kind: ControllerKind,
+    opts: &SimOptions,
+    obs: &mut O,
+) -> [LaneResult; MAX_LANES] {
+    // Only the four-lane groups of campaigns and searches: a second copy of every other
+    // loop would cost build time for nothing a campaign flies.
+    #[cfg(target_arch = "x86_64")]
+    if <T as SimdValue>::LANES == LANE_GROUP && instruction_set() == Ok(InstructionSet::X86_64V4) {
+        // SAFETY: `instruction_set` gives x86-64-v4 only where CPUID reports every
+        // feature the function is compiled with.
+        return unsafe { fly_loop_v4(sys, hardware, kind, opts, obs) };
+    }
+    fly_loop_inlined(sys, hardware, kind, opts, obs)
+}
+
+/// [`fly_loop`] compiled with AVX-512 (F, VL, DQ, BW, CD) enabled. The loop is inlined
+/// into it (everything it calls per step is `#[inline(always)]`), so the four-lane code
+/// has the 32 vector registers of EVEX instead of 16, and spills less: the same
+/// instructions on the same 256-bit lanes, so the same bits (tests/it/lanes.rs).
+///
+/// # Safety
+/// The CPU must have those features.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,avx512cd")]
+unsafe fn fly_loop_v4<C: Controller<T>, T: Real, O: Observer>(
+    sys: ClosedLoop<C, T>,
+    hardware: &[&Hardware],
+    kind: ControllerKind,
+    opts: &SimOptions,
+    obs: &mut O,
+) -> [LaneResult; MAX_LANES] {
+    fly_loop_inlined(sys, hardware, kind, opts, obs)
+}
+
+/// The body of [`fly_loop`], inlined into each of its instruction sets.
+#[inline(always)]
+fn fly_loop_inlined<C: Controller<T>, T: Real, O: Observer>(
     sys: ClosedLoop<C, T>,
     hardware: &[&Hardware],
     kind: ControllerKind,
@@ -839,7 +956,7 @@ impl Scorer {
 
     /// Score a step. `trace(i, errors, wrench, geometry)` hands a wanted sample of lane
     /// `i` to the observer.
-    #[inline]
+    #[inline(always)]
     fn step<T: Real, O: Observer>(
         &mut self,
         s: Step<'_, T>,
@@ -931,6 +1048,7 @@ fn hold_state<A: OdeState, T: Real>(x0: &LoopState<A, T>, adaptive0: A) -> LoopS
 
 /// Fly the loop over the horizon and score every lane; entries past `<T as SimdValue>::LANES` are
 /// unused. The observer sees every lane that is still flying.
+#[inline(always)]
 fn integrate_loop<C: Controller<T>, T: Real, O: Observer>(
     sys: ClosedLoop<C, T>,
     kind: ControllerKind,

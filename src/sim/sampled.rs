@@ -78,7 +78,7 @@ impl<T: Real> Ode for Plant<'_, T> {
         truth_derivative(p, self.harmonics, t, x, self.applied(t), errors, SVector::zeros())
     }
 
-    #[inline]
+    #[inline(always)]
     fn project(&self, x: &mut Self::State) {
         renormalise(&mut x.chaser);
         renormalise(&mut x.target);
@@ -102,7 +102,7 @@ fn lane_measurement<T: Real>(m: &Measurement<T>, i: usize) -> Measurement<f64> {
 }
 
 /// `v` with lane `i` replaced by `x`.
-#[inline]
+#[inline(always)]
 fn with_lane<T: Real>(v: T, i: usize, x: f64) -> T {
     T::from_lanes(|j| if j == i { x } else { v.lane(j) })
 }
@@ -344,6 +344,7 @@ fn lag_table<T: Real>(hardware: &[&Hardware], step_s: f64, period_steps: usize) 
 /// Fly the sampled-data loop of `sys`'s lanes (`hardware` one per lane) over the horizon
 /// and score every lane on the true errors; the observer sees the applied wrench, the
 /// command and the measurement used.
+#[inline(always)]
 pub(super) fn integrate_sampled<C: Controller<T>, T: Real, O: Observer>(
     sys: ClosedLoop<C, T>,
     hardware: &[&Hardware],

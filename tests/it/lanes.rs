@@ -238,3 +238,64 @@ fn every_lane_width_writes_the_same_bytes() {
     assert!(e.contains("PROX_MC_LANE_WIDTH") && e.contains("1, 4 or 8"), "{e}");
     assert!(!out.exists(), "nothing is written");
 }
+
+/// The four-lane loop compiled with AVX-512 (`PROX_MC_ISA=x86-64-v4`, chosen by default
+/// where the CPU has it) and the build's own x86-64-v3 loop write the same runs.parquet,
+/// summary.parquet and paired.parquet, byte for byte, on the ideal loop (ci_smoke) and
+/// the sampled-data one (flight_hardware); a value that names no instruction set is
+/// refused with exit 2 before anything is written, and so is `x86-64-v4` on a CPU
+/// without AVX-512.
+#[test]
+fn both_instruction_sets_write_the_same_bytes() {
+    use super::common::{edit, read, short_smoke, smoke_text, stderr};
+    let tmp = tempfile::tempdir().unwrap();
+    let smoke = tmp.path().join("smoke.yaml");
+    std::fs::write(&smoke, short_smoke(&smoke_text())).unwrap();
+    let hardware = tmp.path().join("hardware.yaml");
+    let text = read(&repo().join("campaigns/flight_hardware.yaml"));
+    let text = edit(&text, "  horizon_s: 40.0", "  horizon_s: 2.0");
+    std::fs::write(&hardware, edit(&text, "  final_window_s: 10.0", "  final_window_s: 0.5")).unwrap();
+    let run = |file: &std::path::Path, isa: &str, out: &std::path::Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_prox-mc"))
+            .args(["run", file.to_str().unwrap(), "--runs", "13", "--out", out.to_str().unwrap()])
+            .args(["--quiet", "--no-plots"])
+            .env("PROX_MC_ISA", isa)
+            .output()
+            .unwrap()
+    };
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let flags = cpuinfo.lines().find(|l| l.starts_with("flags")).unwrap_or("");
+    let has_v4 = ["avx512f", "avx512vl", "avx512dq", "avx512bw", "avx512cd"]
+        .iter()
+        .all(|f| flags.split_whitespace().any(|x| x == *f));
+    let files = ["runs.parquet", "summary.parquet", "paired.parquet"];
+    for (name, file) in [("ci_smoke", &smoke), ("flight_hardware", &hardware)] {
+        let mut first: Option<Vec<Vec<u8>>> = None;
+        for isa in ["x86-64-v3", "auto", "x86-64-v4"] {
+            let out = tmp.path().join(format!("{name}-{isa}"));
+            let o = run(file, isa, &out);
+            if isa == "x86-64-v4" && !has_v4 {
+                assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+                assert!(stderr(&o).contains("PROX_MC_ISA") && stderr(&o).contains("AVX-512"), "{}", stderr(&o));
+                assert!(!out.exists(), "nothing is written");
+                continue;
+            }
+            assert!(matches!(o.status.code(), Some(0 | 1)), "{name} {isa}: {}", stderr(&o));
+            let bytes: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(out.join(f)).unwrap()).collect();
+            match &first {
+                None => first = Some(bytes),
+                Some(v3) => {
+                    for ((f, a), b) in files.iter().zip(v3).zip(&bytes) {
+                        assert!(a == b, "{name}: {f} differs under PROX_MC_ISA={isa} from x86-64-v3");
+                    }
+                }
+            }
+        }
+    }
+    let out = tmp.path().join("bad");
+    let o = run(&smoke, "avx9000", &out);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("PROX_MC_ISA") && e.contains("x86-64-v3, x86-64-v4 or auto"), "{e}");
+    assert!(!out.exists(), "nothing is written");
+}
