@@ -18,6 +18,10 @@
 //!   group;
 //! - `transcendental/*`: four values of `sig^alpha` and of `tanh` by libm and by the
 //!   kernels of `prox_mc::transcendental` one at a time, and by one four-lane call;
+//! - `command/aft_lanes`, `command/aft_pair`: one AFT command (eqs. 23-30) on four lanes
+//!   (`WideF64x4`) and on eight as two interleaved groups (`lanes::Pair`), on fixed
+//!   mid-manoeuvre inputs, in the x86-64-v3 code the library is built as (the README's
+//!   cycles per call of the AFT command);
 //! - `machine/*` (x86-64 only): what this core can issue, for the README's arithmetic of
 //!   the throughput target. `dependent_adds_1000`: 1,000 integer additions, each waiting
 //!   for the last (one cycle each), so its time is 1,000 cycles and gives the clock the
@@ -174,6 +178,38 @@ fn transcendental(c: &mut Criterion) {
     g.bench_function("tanh/kernel_lanes", |b| {
         b.iter(|| black_box(tanh(black_box(lanes) * WideF64x4::splat_f64(10.0))))
     });
+    g.finish();
+}
+
+fn command(c: &mut Criterion) {
+    use nalgebra::{Matrix3, Quaternion, SVector, Vector3};
+    use prox_mc::control::{AftGains, Controller, Measurement};
+    use prox_mc::lanes::{Pair, Real, WideF64x4};
+    /// The same inputs on four lanes of `T`'s group, lane `i` scaled by `1 + i / 10`.
+    fn inputs<T: Real>() -> (Aft<T>, Measurement<T>, SVector<T, 11>) {
+        let w = |a: f64| T::from_lanes(|i| a * (1.0 + (i % 4) as f64 / 10.0));
+        let v = |a: f64, b: f64, c: f64| Vector3::new(w(a), w(b), w(c));
+        let q = Quaternion::new(w(0.9), w(0.1), w(0.2), w(0.3));
+        let m = Measurement {
+            t_s: 1.0,
+            r_b: v(1.0, 2.0, 3.0),
+            v_b: v(0.1, 0.2, 0.3),
+            q_bi: q,
+            w_b: v(0.01, 0.02, 0.03),
+            q_e: q,
+            n: Matrix3::from_fn(|r, c| w((r * 3 + c) as f64 * 0.1)),
+            r_e: v(0.5, 0.4, 0.3),
+            v_e: v(0.05, 0.04, 0.03),
+            w_e: v(0.005, 0.004, 0.003),
+        };
+        let a = SVector::<T, 11>::from_fn(|r, _| w(r as f64));
+        (Aft::new(AftGains::default(), Default::default(), v(1.0, 0.5, 0.2)), m, a)
+    }
+    let mut g = c.benchmark_group("command");
+    let (aft, m, a) = inputs::<WideF64x4>();
+    g.bench_function("aft_lanes", |b| b.iter(|| black_box(aft.command(black_box(&m), black_box(&a)))));
+    let (aft, m, a) = inputs::<Pair<WideF64x4>>();
+    g.bench_function("aft_pair", |b| b.iter(|| black_box(aft.command(black_box(&m), black_box(&a)))));
     g.finish();
 }
 
@@ -343,5 +379,5 @@ fn machine(c: &mut Criterion) {
     let _ = c;
 }
 
-criterion_group!(benches, micro, runs, campaign, lanes, transcendental, machine);
+criterion_group!(benches, micro, runs, campaign, lanes, transcendental, command, machine);
 criterion_main!(benches);
