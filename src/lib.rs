@@ -20,7 +20,7 @@ pub mod integrate;
 pub mod lanes;
 /// Online settling, steady-state, effort and approach-safety metrics.
 pub mod metrics;
-/// `sig^alpha`, `tanh`, `exp`, `ln` written once over the lane type (fdlibm, branch-free).
+/// `sig^alpha`, `tanh`, `exp`, `ln` written once over the lane type (fdlibm, lanes select).
 pub mod transcendental;
 
 // 2. Flight: the inputs of one run and its closed loop.

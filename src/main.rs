@@ -235,7 +235,7 @@ fn main() -> ExitCode {
         return fail(Error::refused("PROX_MC_LANE_WIDTH", format!("= {value:?}"), rule));
     }
     if let Err((value, rule)) = prox_mc::sim::instruction_set() {
-        let rule = format!("{rule} (README, \"Benchmarks, profile and step size\")");
+        let rule = format!("{rule} (README, \"Build profile and CI\")");
         return fail(Error::refused("PROX_MC_ISA", format!("= {value:?}"), rule));
     }
     match cli.command {

@@ -7,7 +7,9 @@
 //! derivative, 48 per RK4 step. libm's `pow` and `tanh` cannot run on SIMD lanes, and
 //! calling them lane by lane cost 44% of the lane loop's time. These kernels take
 //! fdlibm's polynomial coefficients (`e_log.c`, `e_exp.c`) and its `s_tanh.c` form, with
-//! simplified, branch-free reductions: every path is computed and the lanes select.
+//! simplified reductions: every path is computed and the lanes select, except that
+//! `tanh` and `sin_cos` skip a path no lane takes (the selection would return the other
+//! bit for bit).
 //!
 //! - `ln`: `x = m 2^k` with `sqrt(1/2) < m <= sqrt 2` (switching exactly at `sqrt 2`,
 //!   where fdlibm tests the high word), `f = m - 1`, `s = f / (2 + f)`,
@@ -283,6 +285,35 @@ mod tests {
         let (e, at) = check(&y, tanh, tanh, f64::tanh);
         eprintln!("tanh: largest relative error {e:.2e} at {at:e}");
         assert!(e < 1e-15, "tanh: relative error {e:e} at {at:e}");
+    }
+
+    /// `tanh` on four lanes that take both `expm1` forms, one, or the other (or neither:
+    /// NaN, infinities, beyond 22), and at the switch between the forms, gives each lane
+    /// the scalar's bits (NaN where the scalar gives NaN).
+    #[test]
+    fn tanh_lanes_take_the_scalar_form_whichever_forms_they_mix() {
+        let switch: f64 = 0.5 * 0.346_573_590_279_972_65;
+        let below = f64::from_bits(switch.to_bits() - 1);
+        let cases: [[f64; 4]; 8] = [
+            [f64::NAN, 0.1, f64::INFINITY, 0.2],
+            [f64::NAN; 4],
+            [f64::INFINITY, f64::NEG_INFINITY, 30.0, f64::NAN],
+            [switch, below, -0.0, 0.0],
+            [-switch, -below, 1e-300, -1e-12],
+            [0.01, -0.02, 0.03, 0.17],
+            [0.5, -3.0, 21.9, 22.5],
+            [0.1, -0.5, 1e-8, -30.0],
+        ];
+        for x in cases {
+            let lanes = tanh(WideF64x4::from_lanes(|i| x[i]));
+            for (i, &v) in x.iter().enumerate() {
+                let (l, s) = (lanes.lane(i), tanh(v));
+                assert!(
+                    l.to_bits() == s.to_bits() || (l.is_nan() && s.is_nan()),
+                    "tanh({v:e}) lane {i} of {x:?}: {l:e} vs {s:e}"
+                );
+            }
+        }
     }
 
     #[test]

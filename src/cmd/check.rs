@@ -148,14 +148,17 @@ fn report_campaign(o: &CheckOutcome) -> String {
         );
     }
     out += &format!(
-        "# valid. estimated run time: {:.1} s ({} runs x {:.1} ms per run with {} controller(s), timed on {}, on {} thread(s), {} loop)\n",
+        "# valid. estimated run time: {:.1} s ({} runs x {:.1} ms per run with {} controller(s), timed on {}, on {} thread(s); lane groups fly the {} loop)\n",
         o.estimate_s,
         o.campaign.runs,
         o.run_s * 1e3,
         o.campaign.controllers.len(),
         if o.timed_runs == 1 { "run 0".to_string() } else { format!("runs 0-{}", o.timed_runs - 1) },
         o.threads,
-        crate::sim::instruction_set().map_or("x86-64-v3", |isa| isa.name()),
+        match crate::sim::lane_width() {
+            Ok(crate::sim::LANE_GROUP) => crate::sim::instruction_set().map_or("x86-64-v3", |isa| isa.name()),
+            _ => "x86-64-v3",
+        },
     );
     out += &planning(&o.campaign);
     out

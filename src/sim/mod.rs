@@ -278,17 +278,24 @@ impl<T: Real> Default for HarmonicMemo<T> {
 }
 
 impl<T: Real> HarmonicMemo<T> {
-    /// Slot by slot, so that a lookup copies one value rather than the whole memo.
+    /// [`Self::lookup`], else `compute()` held by [`Self::insert`]: what
+    /// `truth_derivative` does (the test's way in).
     #[cfg(test)]
     fn get(&self, t_s: f64, compute: impl FnOnce() -> Wrenches<T>) -> Wrenches<T> {
         self.lookup(t_s).unwrap_or_else(|| self.insert(t_s, compute()))
     }
 
-    /// The value held for `t_s`, if any.
+    /// The value held for `t_s`, if any. Slot by slot, so that a lookup copies one value
+    /// rather than the whole memo.
     #[inline(always)]
     fn lookup(&self, t_s: f64) -> Option<Wrenches<T>> {
         let bits = Some(t_s.to_bits());
-        (0..2).find(|&k| self.times[k].get() == bits).map(|k| self.values[k].get())
+        for k in 0..2 {
+            if self.times[k].get() == bits {
+                return Some(self.values[k].get());
+            }
+        }
+        None
     }
 
     /// Hold `h`, the value at `t_s`, in the older slot, and return it.
@@ -426,8 +433,8 @@ fn truth_derivative<A: OdeState, T: Real>(
     errors: RelativeErrors<T>,
     a_dot: A,
 ) -> (LoopState<A, T>, LoopAux<T>) {
-    // no closure here: one the compiler does not inline would run outside the loop's
-    // instruction set (see `fly_loop`)
+    // not `get` with a closure: a closure the compiler does not inline would run as
+    // x86-64-v3 code (see `fly_loop_v4`)
     let harmonics = match memo.lookup(t) {
         Some(h) => h,
         None => memo.insert(t, (p.force.at(t), p.torque.at(t))),
@@ -673,7 +680,7 @@ pub const LANE_GROUP: usize = 4;
 /// The most scenarios one lane group flies: eight, as two four-lane groups interleaved in
 /// one instruction stream ([`WideF64x8`]). It gives the same bits as four, but measured
 /// slower (README, "Benchmarks, profile and step size"), so it is flown only when
-/// `PROX_MC_LANE_WIDTH=8` asks for it.
+/// `PROX_MC_LANE_WIDTH=8` asks for it, and always in x86-64-v3 code (no AVX-512 copy).
 pub const MAX_LANE_GROUP: usize = 8;
 
 /// The lane-group width that campaigns, searches and the ensemble traces fly:
@@ -721,11 +728,16 @@ impl InstructionSet {
     }
 }
 
-/// Whether this CPU (and its OS) has everything [`InstructionSet::X86_64V4`] needs.
-fn cpu_has_x86_64_v4() -> bool {
+/// Whether this CPU (and its OS, which must save the AVX-512 registers) has everything
+/// [`InstructionSet::X86_64V4`] needs: AVX-512 F, VL, DQ, BW and CD, and the AVX2, FMA
+/// and F16C that rustc's `avx512f` implies.
+pub fn cpu_has_x86_64_v4() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::is_x86_feature_detected!("avx512f")
+        std::is_x86_feature_detected!("avx2")
+            && std::is_x86_feature_detected!("fma")
+            && std::is_x86_feature_detected!("f16c")
+            && std::is_x86_feature_detected!("avx512f")
             && std::is_x86_feature_detected!("avx512vl")
             && std::is_x86_feature_detected!("avx512dq")
             && std::is_x86_feature_detected!("avx512bw")
@@ -836,10 +848,13 @@ fn fly_loop<C: Controller<T>, T: Real, O: Observer>(
 ) -> [LaneResult; MAX_LANES] {
     // Only the four-lane groups of campaigns and searches: a second copy of every other
     // loop would cost build time for nothing a campaign flies.
+    // (a constant condition, so that the compiler does not build the copy for the others)
     #[cfg(target_arch = "x86_64")]
-    if <T as SimdValue>::LANES == LANE_GROUP && instruction_set() == Ok(InstructionSet::X86_64V4) {
-        // SAFETY: `instruction_set` gives x86-64-v4 only where CPUID reports every
-        // feature the function is compiled with.
+    if const { <T as SimdValue>::LANES == <WideF64x4 as SimdValue>::LANES }
+        && instruction_set() == Ok(InstructionSet::X86_64V4)
+    {
+        // SAFETY: `instruction_set` gives x86-64-v4 only where `cpu_has_x86_64_v4` found
+        // every feature the function is compiled with (and those they imply).
         return unsafe { fly_loop_v4(sys, hardware, kind, opts, obs) };
     }
     fly_loop_inlined(sys, hardware, kind, opts, obs)
@@ -847,8 +862,11 @@ fn fly_loop<C: Controller<T>, T: Real, O: Observer>(
 
 /// [`fly_loop`] compiled with AVX-512 (F, VL, DQ, BW, CD) enabled. The loop is inlined
 /// into it (everything it calls per step is `#[inline(always)]`), so the four-lane code
-/// has the 32 vector registers of EVEX instead of 16, and spills less: the same
-/// instructions on the same 256-bit lanes, so the same bits (tests/it/lanes.rs).
+/// has the 32 vector registers of EVEX instead of 16, and spills less: the same IEEE
+/// operations on the same 256-bit lanes (encoded with EVEX, and masks in mask
+/// registers), so the same bits (tests/it/lanes.rs). Per-step code that is not inlined
+/// runs as x86-64-v3 code called from here: the same bits, only slower, so anything
+/// added to the step must stay `#[inline(always)]` (closures included).
 ///
 /// # Safety
 /// The CPU must have those features.

@@ -241,16 +241,18 @@ fn every_lane_width_writes_the_same_bytes() {
 
 /// The four-lane loop compiled with AVX-512 (`PROX_MC_ISA=x86-64-v4`, chosen by default
 /// where the CPU has it) and the build's own x86-64-v3 loop write the same runs.parquet,
-/// summary.parquet and paired.parquet, byte for byte, on the ideal loop (ci_smoke) and
-/// the sampled-data one (flight_hardware); a value that names no instruction set is
-/// refused with exit 2 before anything is written, and so is `x86-64-v4` on a CPU
-/// without AVX-512.
+/// summary.parquet, paired.parquet and traces.parquet, byte for byte, on the ideal loop
+/// (ci_smoke with ensemble traces) and the sampled-data one (flight_hardware); a value
+/// that names no instruction set is refused with exit 2 before anything is written, and
+/// so is `x86-64-v4` on a CPU without AVX-512 (where there is nothing to compare).
 #[test]
 fn both_instruction_sets_write_the_same_bytes() {
     use super::common::{edit, read, short_smoke, smoke_text, stderr};
     let tmp = tempfile::tempdir().unwrap();
     let smoke = tmp.path().join("smoke.yaml");
-    std::fs::write(&smoke, short_smoke(&smoke_text())).unwrap();
+    let text =
+        edit(&short_smoke(&smoke_text()), "\nsim:\n", "\nsim:\n  traces: {keep: all, max_runs: 6, step_s: 0.1}\n");
+    std::fs::write(&smoke, text).unwrap();
     let hardware = tmp.path().join("hardware.yaml");
     let text = read(&repo().join("campaigns/flight_hardware.yaml"));
     let text = edit(&text, "  horizon_s: 40.0", "  horizon_s: 2.0");
@@ -263,14 +265,12 @@ fn both_instruction_sets_write_the_same_bytes() {
             .output()
             .unwrap()
     };
-    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let flags = cpuinfo.lines().find(|l| l.starts_with("flags")).unwrap_or("");
-    let has_v4 = ["avx512f", "avx512vl", "avx512dq", "avx512bw", "avx512cd"]
-        .iter()
-        .all(|f| flags.split_whitespace().any(|x| x == *f));
-    let files = ["runs.parquet", "summary.parquet", "paired.parquet"];
+    let has_v4 = prox_mc::sim::cpu_has_x86_64_v4();
+    if !has_v4 {
+        eprintln!("this CPU has no AVX-512: only the x86-64-v3 loop is compared with itself");
+    }
     for (name, file) in [("ci_smoke", &smoke), ("flight_hardware", &hardware)] {
-        let mut first: Option<Vec<Vec<u8>>> = None;
+        let mut first: Option<Vec<(String, Vec<u8>)>> = None;
         for isa in ["x86-64-v3", "auto", "x86-64-v4"] {
             let out = tmp.path().join(format!("{name}-{isa}"));
             let o = run(file, isa, &out);
@@ -281,17 +281,25 @@ fn both_instruction_sets_write_the_same_bytes() {
                 continue;
             }
             assert!(matches!(o.status.code(), Some(0 | 1)), "{name} {isa}: {}", stderr(&o));
-            let bytes: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(out.join(f)).unwrap()).collect();
+            let files = ["runs.parquet", "summary.parquet", "paired.parquet", "traces.parquet"];
+            let bytes: Vec<(String, Vec<u8>)> = files
+                .iter()
+                .filter(|f| out.join(f).exists())
+                .map(|f| (f.to_string(), std::fs::read(out.join(f)).unwrap()))
+                .collect();
+            assert!(bytes.len() >= 3, "{name} {isa}: {:?}", bytes.iter().map(|b| &b.0).collect::<Vec<_>>());
             match &first {
                 None => first = Some(bytes),
                 Some(v3) => {
-                    for ((f, a), b) in files.iter().zip(v3).zip(&bytes) {
+                    assert_eq!(v3.len(), bytes.len(), "{name}: the same files under {isa}");
+                    for ((f, a), (_, b)) in v3.iter().zip(&bytes) {
                         assert!(a == b, "{name}: {f} differs under PROX_MC_ISA={isa} from x86-64-v3");
                     }
                 }
             }
         }
     }
+    assert!(tmp.path().join("ci_smoke-auto/traces.parquet").exists(), "the smoke re-flies traces");
     let out = tmp.path().join("bad");
     let o = run(&smoke, "avx9000", &out);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
