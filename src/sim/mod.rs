@@ -846,9 +846,8 @@ fn fly_loop<C: Controller<T>, T: Real, O: Observer>(
     opts: &SimOptions,
     obs: &mut O,
 ) -> [LaneResult; MAX_LANES] {
-    // Only the four-lane groups of campaigns and searches: a second copy of every other
-    // loop would cost build time for nothing a campaign flies.
-    // (a constant condition, so that the compiler does not build the copy for the others)
+    // Only the four-lane groups of campaigns and searches, by a constant condition, so
+    // that no AVX-512 copy of the other loops is built (build time for nothing flown).
     #[cfg(target_arch = "x86_64")]
     if const { <T as SimdValue>::LANES == <WideF64x4 as SimdValue>::LANES }
         && instruction_set() == Ok(InstructionSet::X86_64V4)
