@@ -14,6 +14,11 @@
 #   BASELINE=2df3485 ROUNDS=3 bash benches/campaign.sh 1000
 #                                       # this tree against another commit, in one run
 #                                       # on this machine (README, "Speed and memory")
+#   BASELINE=2df3485 CURRENT_RUSTFLAGS="-C target-cpu=x86-64-v4" bash benches/campaign.sh 1000
+#                                       # this tree built for AVX-512 (into
+#                                       # $CURRENT_TARGET_DIR, default the target
+#                                       # directory with "-rustflags" appended), the
+#                                       # baseline as the repository builds it
 #
 # Prints one markdown row per size (per build and round with BASELINE): runs, wall s, pairs/s, threads, CPU-to-wall speedup,
 # the time spent on sensitivity.parquet, the figures and report.html (manifest
@@ -45,8 +50,17 @@ if [ -n "${BASELINE:-}" ]; then
   builds=(baseline current)
   echo "baseline: $(git log -1 --format='%h %s' "$rev" | cut -c1-80)"
 fi
-cargo build --locked --quiet
-cp "$CARGO_TARGET_DIR/debug/prox-mc" "$work/prox-mc-current"
+if [ -n "${CURRENT_RUSTFLAGS:-}" ]; then
+  # this tree only, with other compiler flags, in a target directory of its own (a change
+  # of flags rebuilds every dependency); the baseline keeps the repository's flags
+  current_target="${CURRENT_TARGET_DIR:-$CARGO_TARGET_DIR-rustflags}"
+  RUSTFLAGS="$CURRENT_RUSTFLAGS" CARGO_TARGET_DIR="$current_target" cargo build --locked --quiet --bin prox-mc
+  cp "$current_target/debug/prox-mc" "$work/prox-mc-current"
+  echo "this tree built with RUSTFLAGS=\"$CURRENT_RUSTFLAGS\""
+else
+  cargo build --locked --quiet
+  cp "$CARGO_TARGET_DIR/debug/prox-mc" "$work/prox-mc-current"
+fi
 sizes=("$@")
 [ ${#sizes[@]} -eq 0 ] && sizes=(1000 20000)
 rounds=${ROUNDS:-1}

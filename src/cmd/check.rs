@@ -155,9 +155,13 @@ fn report_campaign(o: &CheckOutcome) -> String {
         o.campaign.controllers.len(),
         if o.timed_runs == 1 { "run 0".to_string() } else { format!("runs 0-{}", o.timed_runs - 1) },
         o.threads,
-        match crate::sim::lane_width() {
-            Ok(crate::sim::LANE_GROUP) => crate::sim::instruction_set().map_or("x86-64-v3", |isa| isa.name()),
-            _ => "x86-64-v3",
+        if cfg!(all(target_arch = "x86_64", target_feature = "avx512f")) {
+            "x86-64-v4" // a build for AVX-512: all of its code
+        } else {
+            match crate::sim::lane_width() {
+                Ok(4) => crate::sim::instruction_set().map_or("x86-64-v3", |isa| isa.name()),
+                _ => "x86-64-v3",
+            }
         },
     );
     out += &planning(&o.campaign);

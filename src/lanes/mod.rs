@@ -1,7 +1,8 @@
 //! Lanes: the scalar type the physics is written over, so that one source flies one
 //! scenario (`f64`), four scenarios in lockstep (`WideF64x4`, structure of arrays: each
 //! SIMD lane is one scenario) or eight ([`WideF64x8`]: two four-lane groups interleaved,
-//! see [`pair`]).
+//! see [`pair`]; in a build for AVX-512, `Avx512F64x8`: eight lanes in one register, see
+//! `avx512`).
 //!
 //! [`Real`] is what the dynamics, the controllers and the closed loop ask of a number:
 //! nalgebra's `SimdRealField` (arithmetic, sqrt, comparisons, selection), per-lane access,
@@ -15,6 +16,72 @@ use simba::simd::SimdValue;
 pub use simba::simd::{WideBoolF64x4, WideF64x4};
 use wide::f64x4;
 
+/// simba's `if_else`, `if_else2` and `if_else3` of a mask type by selections (every branch
+/// evaluated, as simba's own lane types do), for the mask types of `pair` and `avx512`.
+macro_rules! select_if_else {
+    () => {
+        #[inline(always)]
+        fn if_else<Res: SimdValue<SimdBool = Self>>(
+            self,
+            if_value: impl FnOnce() -> Res,
+            else_value: impl FnOnce() -> Res,
+        ) -> Res {
+            let (a, b) = (if_value(), else_value());
+            a.select(self, b)
+        }
+        #[inline(always)]
+        fn if_else2<Res: SimdValue<SimdBool = Self>>(
+            self,
+            if_value: impl FnOnce() -> Res,
+            else_if: (impl FnOnce() -> Self, impl FnOnce() -> Res),
+            else_value: impl FnOnce() -> Res,
+        ) -> Res {
+            let (a, b, c) = (if_value(), else_if.1(), else_value());
+            a.select(self, b.select(else_if.0(), c))
+        }
+        #[inline(always)]
+        fn if_else3<Res: SimdValue<SimdBool = Self>>(
+            self,
+            if_value: impl FnOnce() -> Res,
+            else_if: (impl FnOnce() -> Self, impl FnOnce() -> Res),
+            else_else_if: (impl FnOnce() -> Self, impl FnOnce() -> Res),
+            else_value: impl FnOnce() -> Res,
+        ) -> Res {
+            let (a, b, c, d) = (if_value(), else_if.1(), else_else_if.1(), else_value());
+            a.select(self, b.select(else_if.0(), c.select(else_else_if.0(), d)))
+        }
+    };
+}
+
+/// simba's `SimdRealField` constants, each defined by `$constant!` (a macro of the type's
+/// module that builds the constant from its halves).
+macro_rules! real_field_constants {
+    ($constant:ident) => {
+        $constant!(
+            simd_default_epsilon,
+            simd_pi,
+            simd_two_pi,
+            simd_frac_pi_2,
+            simd_frac_pi_3,
+            simd_frac_pi_4,
+            simd_frac_pi_6,
+            simd_frac_pi_8,
+            simd_frac_1_pi,
+            simd_frac_2_pi,
+            simd_frac_2_sqrt_pi,
+            simd_e,
+            simd_log2_e,
+            simd_log10_e,
+            simd_ln_2,
+            simd_ln_10
+        );
+    };
+}
+
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+pub mod avx512;
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+pub use avx512::Avx512F64x8;
 pub mod pair;
 pub use pair::Pair;
 
@@ -201,6 +268,56 @@ impl Real for WideF64x8 {
     }
 }
 
+/// Eight lanes in one AVX-512 register (a build for AVX-512 only): every lane as the
+/// scalar `f64` implementation computes it, with the bit operations of [`WideF64x4`].
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+impl Real for Avx512F64x8 {
+    #[inline(always)]
+    fn splat_f64(x: f64) -> Self {
+        Self::splat(x)
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> f64 {
+        self.to_array()[i]
+    }
+    #[inline(always)]
+    fn from_lanes(mut f: impl FnMut(usize) -> f64) -> Self {
+        let (a, b, c, d) = (f(0), f(1), f(2), f(3));
+        let (e, g, h, k) = (f(4), f(5), f(6), f(7));
+        Self::from_eight(a, b, c, d, e, g, h, k)
+    }
+    #[inline(always)]
+    fn zero_lanes(self) -> u32 {
+        simba::simd::SimdBool::bitmask(nalgebra::SimdPartialOrd::simd_eq(self, Self::splat(0.0))) as u32
+    }
+    #[inline(always)]
+    fn blend(mask: u32, a: Self, b: Self) -> Self {
+        a.select(avx512::Avx512Mask8(mask as u8), b)
+    }
+    #[inline(always)]
+    fn frexp1(self) -> (Self, Self) {
+        let m = self.and_bits(MANTISSA).or_bits(ONE_BITS);
+        let e = self.shift_bits_52::<true>().or_bits(TWO52_BITS) - Self::splat(4_503_599_627_370_496.0 + 1023.0);
+        (m, e)
+    }
+    #[inline(always)]
+    fn exp2i(self) -> Self {
+        (self + Self::splat(ROUNDER + 1023.0)).shift_bits_52::<false>()
+    }
+    #[inline(always)]
+    fn hi_word(self) -> Self {
+        self.and_bits(HI_WORD)
+    }
+    #[inline(always)]
+    fn quadrant(self) -> (Self::SimdBool, Self::SimdBool, Self::SimdBool) {
+        // as the four-lane type: the low bits of n + ROUNDER, compared with zero as f64
+        let q = self + Self::splat(ROUNDER);
+        let bit = |b: u64| nalgebra::SimdPartialOrd::simd_ne(q.and_bits(b), Self::splat(0.0));
+        let (b0, b1) = (bit(1), bit(2));
+        (b0, b1, b0 ^ b1)
+    }
+}
+
 /// `[a, b, c, d]` as an `f64x4`, assembled in registers.
 #[inline(always)]
 fn lanes_of(a: f64, b: f64, c: f64, d: f64) -> f64x4 {
@@ -364,6 +481,103 @@ mod tests {
             assert_eq!(p, 2f64.powi(k), "{k}");
             let v = WideF64x4::from_lanes(|i| [k as f64, 0.0, -3.0, 7.0][i]).exp2i();
             assert_eq!([0, 1, 2, 3].map(|i| v.lane(i)), [p, 1.0, 0.125, 128.0], "{k}");
+        }
+    }
+
+    /// The eight-lane AVX-512 type (a build for AVX-512 only).
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    mod avx512_lanes {
+        use super::*;
+        use nalgebra::{SimdComplexField, SimdPartialOrd};
+        use num_traits::One;
+        use simba::simd::{SimdBool, SimdSigned};
+
+        /// Lanes that exercise signs, zeros, NaN, infinities, subnormals and large values.
+        const X: [f64; 8] = [1.5, -2.0, 0.0, 7e300, -0.0, 3.25, f64::NAN, 1e-310];
+        const Y: [f64; 8] = [0.3, 7.0, -1.5, f64::INFINITY, 1e-300, -4.0, 5.0, -0.0];
+
+        fn same(a: Avx512F64x8, b: WideF64x8, what: &str) {
+            let b = Avx512F64x8::from_pair(b);
+            for i in 0..8 {
+                assert_eq!(a.lane(i).to_bits(), b.lane(i).to_bits(), "{what}, lane {i}");
+            }
+        }
+
+        /// Every native operation against the two-halves type (whose lanes the tests of
+        /// `super` hold to the scalar's), bit for bit, and the masks bit for bit.
+        #[test]
+        fn every_native_operation_gives_the_bits_of_two_four_lane_groups() {
+            let (x, y) = (Avx512F64x8::from_array(X), Avx512F64x8::from_array(Y));
+            let (px, py) = (x.to_pair(), y.to_pair());
+            assert_eq!(x.to_array().map(f64::to_bits), X.map(f64::to_bits));
+            assert_eq!(Avx512F64x8::from_pair(px).to_array().map(f64::to_bits), X.map(f64::to_bits));
+            same(x + y, px + py, "+");
+            same(x - y, px - py, "-");
+            same(x * y, px * py, "*");
+            same(x / y, px / py, "/");
+            same(-x, -px, "neg");
+            same(SimdSigned::simd_abs(&x), SimdSigned::simd_abs(&px), "abs");
+            same(x.simd_abs().simd_sqrt(), px.simd_abs().simd_sqrt(), "sqrt");
+            same(x.simd_copysign(y), px.simd_copysign(py), "copysign");
+            same(x.hi_word(), px.hi_word(), "hi_word");
+            let pos = Avx512F64x8::from_array(X.map(|v| if v.is_finite() && v != 0.0 { v.abs() } else { 2.5 }));
+            let ((m, e), (pm, pe)) = (pos.frexp1(), pos.to_pair().frexp1());
+            same(m, pm, "frexp1 m");
+            same(e, pe, "frexp1 e");
+            let k = Avx512F64x8::from_array([-1022.0, -3.0, 0.0, 1.0, 52.0, 1023.0, 7.0, -1.0]);
+            same(k.exp2i(), k.to_pair().exp2i(), "exp2i");
+            let n = Avx512F64x8::from_array([0.0, 1.0, 2.0, 3.0, 4.0, -1.0, -2.0, 1e9 + 3.0]);
+            let (q, pq) = (n.quadrant(), n.to_pair().quadrant());
+            assert_eq!([q.0.bitmask(), q.1.bitmask(), q.2.bitmask()], [pq.0.bitmask(), pq.1.bitmask(), pq.2.bitmask()]);
+            let masks = [
+                (x.simd_gt(y), px.simd_gt(py)),
+                (x.simd_lt(y), px.simd_lt(py)),
+                (x.simd_ge(y), px.simd_ge(py)),
+                (x.simd_le(y), px.simd_le(py)),
+                (x.simd_eq(x), px.simd_eq(px)),
+                (x.simd_ne(x), px.simd_ne(px)),
+            ];
+            for (i, (a, b)) in masks.iter().enumerate() {
+                assert_eq!(a.bitmask(), b.bitmask(), "comparison {i}");
+                assert_eq!((a.all(), a.any(), a.none()), (b.all(), b.any(), b.none()), "comparison {i}");
+                assert_eq!((a.and(), a.or(), a.xor()), (b.and(), b.or(), b.xor()), "comparison {i}");
+                same(x.select(*a, y), px.select(*b, py), "select");
+                same(x.select(!*a, y), px.select(!*b, py), "select !");
+                let (c, pc) = (masks[(i + 1) % 6], masks[(i + 1) % 6]);
+                assert_eq!((*a & c.0).bitmask(), (*b & pc.1).bitmask());
+                assert_eq!((*a | c.0).bitmask(), (*b | pc.1).bitmask());
+                assert_eq!((*a ^ c.0).bitmask(), (*b ^ pc.1).bitmask());
+            }
+            assert_eq!(x.zero_lanes(), 0b0001_0100);
+            same(Avx512F64x8::blend(0b1010_0110, x, y), WideF64x8::blend(0b1010_0110, px, py), "blend");
+            same(Avx512F64x8::from_lanes(|i| X[i]), px, "from_lanes");
+            same(c_splat(-0.0), WideF64x8::splat_f64(-0.0), "splat");
+            assert!((0..8).all(|i| x.lane(i).to_bits() == X[i].to_bits() && x.extract(i).to_bits() == X[i].to_bits()));
+            let mut r = x;
+            r.replace(5, 9.0);
+            assert_eq!(r.lane(5), 9.0);
+            let mut mask = avx512::Avx512Mask8::splat(false);
+            mask.replace(3, true);
+            assert_eq!(mask.bitmask(), 0b1000);
+            assert!(mask.extract(3) && !mask.extract(2));
+            // the delegated methods are the pair's
+            for (a, b) in [(x, y), (y, x), (x, x), (-x, x), (x, F64x8NaN())] {
+                let (pa, pb) = (a.to_pair(), b.to_pair());
+                same(a.simd_min(b), pa.simd_min(pb), "min");
+                same(a.simd_max(b), pa.simd_max(pb), "max");
+            }
+            same(x.simd_clamp(y, y + Avx512F64x8::one()), px.simd_clamp(py, py + WideF64x8::one()), "clamp");
+            assert_eq!(x.simd_horizontal_sum().to_bits(), px.simd_horizontal_sum().to_bits());
+        }
+
+        /// NaN in every lane but the first two (-0.0 and +0.0).
+        #[allow(non_snake_case)]
+        fn F64x8NaN() -> Avx512F64x8 {
+            Avx512F64x8::from_array([-0.0, 0.0, f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN])
+        }
+
+        fn c_splat(v: f64) -> Avx512F64x8 {
+            Avx512F64x8::splat_f64(v)
         }
     }
 }

@@ -117,36 +117,7 @@ impl SimdBool for Pair<M4> {
     fn none(self) -> bool {
         self.0.none() && self.1.none()
     }
-    #[inline(always)]
-    fn if_else<Res: SimdValue<SimdBool = Self>>(
-        self,
-        if_value: impl FnOnce() -> Res,
-        else_value: impl FnOnce() -> Res,
-    ) -> Res {
-        let (a, b) = (if_value(), else_value());
-        a.select(self, b)
-    }
-    #[inline(always)]
-    fn if_else2<Res: SimdValue<SimdBool = Self>>(
-        self,
-        if_value: impl FnOnce() -> Res,
-        else_if: (impl FnOnce() -> Self, impl FnOnce() -> Res),
-        else_value: impl FnOnce() -> Res,
-    ) -> Res {
-        let (a, b, c) = (if_value(), else_if.1(), else_value());
-        a.select(self, b.select(else_if.0(), c))
-    }
-    #[inline(always)]
-    fn if_else3<Res: SimdValue<SimdBool = Self>>(
-        self,
-        if_value: impl FnOnce() -> Res,
-        else_if: (impl FnOnce() -> Self, impl FnOnce() -> Res),
-        else_else_if: (impl FnOnce() -> Self, impl FnOnce() -> Res),
-        else_value: impl FnOnce() -> Res,
-    ) -> Res {
-        let (a, b, c, d) = (if_value(), else_if.1(), else_else_if.1(), else_value());
-        a.select(self, b.select(else_if.0(), c.select(else_else_if.0(), d)))
-    }
+    select_if_else!();
 }
 
 /// The operators, half by half.
@@ -485,24 +456,7 @@ impl SimdComplexField for Pair<T4> {
 }
 
 impl SimdRealField for Pair<T4> {
-    constant!(
-        simd_default_epsilon,
-        simd_pi,
-        simd_two_pi,
-        simd_frac_pi_2,
-        simd_frac_pi_3,
-        simd_frac_pi_4,
-        simd_frac_pi_6,
-        simd_frac_pi_8,
-        simd_frac_1_pi,
-        simd_frac_2_pi,
-        simd_frac_2_sqrt_pi,
-        simd_e,
-        simd_log2_e,
-        simd_log10_e,
-        simd_ln_2,
-        simd_ln_10
-    );
+    real_field_constants!(constant);
 
     #[inline(always)]
     fn simd_copysign(self, sign: Self) -> Self {

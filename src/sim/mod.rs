@@ -7,7 +7,7 @@ use crate::dynamics::disturbance::{HarmonicLanes, Wrenches, scaled_lanes};
 use crate::dynamics::{BodyState, RelativeErrors, relative_errors};
 use crate::hardware::Hardware;
 use crate::integrate::{Ode, OdeState, rk4_step};
-use crate::lanes::{MAX_LANES, Real, WideF64x4, WideF64x8, all_lanes, c, gather};
+use crate::lanes::{MAX_LANES, Real, WideF64x4, all_lanes, c, gather};
 use crate::metrics::{EffortSummary, ErrorObserver, ErrorSummary, SafetyObserver, SafetySummary};
 use crate::safety::Safety;
 use crate::scenario::{Scenario, SimOptions};
@@ -674,13 +674,17 @@ pub fn fly_observed<O: Observer>(
 }
 
 /// The number of scenarios a campaign's or a search's lane group flies in lockstep by
-/// default: four, one [`WideF64x4`] (README, "Benchmarks, profile and step size").
-pub const LANE_GROUP: usize = 4;
+/// default: four, one [`WideF64x4`]; eight in a build for AVX-512 (`-C
+/// target-cpu=x86-64-v4`), one `lanes::Avx512F64x8` (README, "Benchmarks, profile and
+/// step size").
+pub const LANE_GROUP: usize = if cfg!(all(target_arch = "x86_64", target_feature = "avx512f")) { 8 } else { 4 };
 
-/// The most scenarios one lane group flies: eight, as two four-lane groups interleaved in
-/// one instruction stream ([`WideF64x8`]). It gives the same bits as four, but measured
-/// slower (README, "Benchmarks, profile and step size"), so it is flown only when
-/// `PROX_MC_LANE_WIDTH=8` asks for it, and always in x86-64-v3 code (no AVX-512 copy).
+/// The most scenarios one lane group flies: eight. In the shipped x86-64-v3 build, as two
+/// four-lane groups interleaved in one instruction stream ([`WideF64x8`]), which gives the
+/// same bits as four but measured slower (README, "Benchmarks, profile and step size"), so
+/// it is flown only when `PROX_MC_LANE_WIDTH=8` asks for it, and always in x86-64-v3 code
+/// (no AVX-512 copy). In a build for AVX-512, in one 512-bit register
+/// (`lanes::Avx512F64x8`), the default there.
 pub const MAX_LANE_GROUP: usize = 8;
 
 /// The lane-group width that campaigns, searches and the ensemble traces fly:
@@ -804,10 +808,12 @@ pub fn fly_lanes_observed<O: Observer>(
 ) -> Vec<RunRecord> {
     assert!(!runs.is_empty() && runs.len() <= MAX_LANE_GROUP, "1..={MAX_LANE_GROUP} scenarios per lane group");
     if runs.len() <= <WideF64x4 as SimdValue>::LANES {
-        fly_group::<WideF64x4, O>(runs, spec, opts, obs)
-    } else {
-        fly_group::<WideF64x8, O>(runs, spec, opts, obs)
+        return fly_group::<WideF64x4, O>(runs, spec, opts, obs);
     }
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    return fly_group::<crate::lanes::Avx512F64x8, O>(runs, spec, opts, obs);
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+    fly_group::<crate::lanes::WideF64x8, O>(runs, spec, opts, obs)
 }
 
 /// [`fly_lanes_observed`] on the lanes of `T`.
