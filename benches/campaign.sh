@@ -19,6 +19,9 @@
 #                                       # $CURRENT_TARGET_DIR, default the target
 #                                       # directory with "-rustflags" appended), the
 #                                       # baseline as the repository builds it
+#                                       # (CURRENT_RUSTFLAGS replaces the repository's
+#                                       # target-cpu flag: name the target CPU in it; a
+#                                       # RUSTFLAGS already set applies to the baseline)
 #
 # Prints one markdown row per size (per build and round with BASELINE): runs, wall s, pairs/s, threads, CPU-to-wall speedup,
 # the time spent on sensitivity.parquet, the figures and report.html (manifest
@@ -56,7 +59,7 @@ if [ -n "${CURRENT_RUSTFLAGS:-}" ]; then
   current_target="${CURRENT_TARGET_DIR:-$CARGO_TARGET_DIR-rustflags}"
   RUSTFLAGS="$CURRENT_RUSTFLAGS" CARGO_TARGET_DIR="$current_target" cargo build --locked --quiet --bin prox-mc
   cp "$current_target/debug/prox-mc" "$work/prox-mc-current"
-  echo "this tree built with RUSTFLAGS=\"$CURRENT_RUSTFLAGS\""
+  echo "this tree (\"current\" below) built with RUSTFLAGS=\"$CURRENT_RUSTFLAGS\""
 else
   cargo build --locked --quiet
   cp "$CARGO_TARGET_DIR/debug/prox-mc" "$work/prox-mc-current"

@@ -7,20 +7,34 @@
 //! It is one `asm!` block because Rust cannot compile a single function for the baseline
 //! target: anything written in Rust here (an iterator, a `Vec`, a format) may already
 //! use AVX or BMI. The block uses only baseline instructions and Linux's `write` and
-//! `exit_group` system calls. It checks x86-64-v3 only: a build for a newer CPU (say
-//! `-C target-cpu=native` on an AVX-512 machine) is not covered. Tested under
-//! `qemu-x86_64 -cpu Nehalem`, `SandyBridge` and `Opteron_G5` (tests/it/cli.rs).
+//! `exit_group` system calls. It checks x86-64-v3, and in a build for AVX-512
+//! (`target_feature = "avx512f"`: `-C target-cpu=x86-64-v4`, README "Build profile and
+//! CI") also AVX-512 F, DQ, CD, BW and VL and that the OS saves their registers; other
+//! features of a build for a newer CPU (say `-C target-cpu=native`) are not covered.
+//! Tested under `qemu-x86_64 -cpu Nehalem`, `SandyBridge`, `Opteron_G5` and `Haswell`
+//! (tests/it/cli.rs).
 //!
 //! This file belongs to the binary (`mod cpu_guard` in main.rs), not to the library: the
 //! constructor must be linked into every `prox-mc` executable.
 
 /// What an older CPU is told.
+#[cfg(not(target_feature = "avx512f"))]
 pub static MESSAGE: &[u8] = b"error: this prox-mc was built for x86-64-v3 (the repository's .cargo/config.toml), and this CPU or its OS lacks one or more of AVX, AVX2, FMA, BMI1, BMI2, F16C, LZCNT, MOVBE; rebuild it with RUSTFLAGS=\"-C target-cpu=x86-64\" (README, \"Build profile and CI\")\n";
+/// What a CPU without AVX-512 is told by a build for it.
+#[cfg(target_feature = "avx512f")]
+pub static MESSAGE: &[u8] = b"error: this prox-mc was built for AVX-512 (RUSTFLAGS=\"-C target-cpu=x86-64-v4\"), and this CPU or its OS lacks one or more of AVX-512 F, DQ, CD, BW, VL or of AVX, AVX2, FMA, BMI1, BMI2, F16C, LZCNT, MOVBE; build it without those RUSTFLAGS (README, \"Build profile and CI\")\n";
 
 /// CPUID leaf 1 ECX: FMA (12), MOVBE (22), OSXSAVE (27), AVX (28), F16C (29).
 const LEAF1_ECX: u32 = 1 << 12 | 1 << 22 | 1 << 27 | 1 << 28 | 1 << 29;
-/// CPUID leaf 7 sub-leaf 0 EBX: BMI1 (3), AVX2 (5), BMI2 (8).
-const LEAF7_EBX: u32 = 1 << 3 | 1 << 5 | 1 << 8;
+/// CPUID leaf 7 sub-leaf 0 EBX: BMI1 (3), AVX2 (5), BMI2 (8), and in a build for AVX-512
+/// its F (16), DQ (17), CD (28), BW (30) and VL (31).
+const LEAF7_EBX: u32 = 1 << 3
+    | 1 << 5
+    | 1 << 8
+    | if cfg!(target_feature = "avx512f") { 1 << 16 | 1 << 17 | 1 << 28 | 1 << 30 | 1 << 31 } else { 0 };
+/// XCR0: the OS saves the SSE (1) and AVX (2) registers, and in a build for AVX-512 the
+/// opmask (5) and the upper and extra ZMM registers (6, 7).
+const XCR0: u32 = 1 << 1 | 1 << 2 | if cfg!(target_feature = "avx512f") { 1 << 5 | 1 << 6 | 1 << 7 } else { 0 };
 /// CPUID leaf 0x8000_0001 ECX: LZCNT (5).
 const EXT1_ECX: u32 = 1 << 5;
 
@@ -50,8 +64,8 @@ extern "C" fn require_x86_64_v3() {
             "jne 3f",
             "xor ecx, ecx",
             "xgetbv",
-            "and eax, 6",
-            "cmp eax, 6",
+            "and eax, {xcr0}",
+            "cmp eax, {xcr0}",
             "jne 3f",
             "mov eax, 7",
             "xor ecx, ecx",
@@ -80,6 +94,7 @@ extern "C" fn require_x86_64_v3() {
             leaf1 = const LEAF1_ECX,
             leaf7 = const LEAF7_EBX,
             ext1 = const EXT1_ECX,
+            xcr0 = const XCR0,
             code = const prox_mc::exit::INTERNAL as u32,
             in("r8") MESSAGE.as_ptr(),
             in("r9") MESSAGE.len(),

@@ -71,7 +71,7 @@ pub fn check(file: &Path, runs: Option<u64>, seed: Option<u64>) -> Result<Checke
 
 /// [s] wall time per run of `campaign`'s first lane group, and the runs in it.
 fn time_first_group(campaign: &Campaign) -> (f64, u64) {
-    let timed_runs = campaign.runs.clamp(1, LANE_GROUP as u64);
+    let timed_runs = campaign.runs.clamp(1, crate::sim::lane_width().unwrap_or(LANE_GROUP) as u64);
     let t0 = Instant::now();
     let _ = fly_group(campaign, 0..timed_runs);
     (t0.elapsed().as_secs_f64() / timed_runs as f64, timed_runs)

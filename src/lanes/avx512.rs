@@ -8,10 +8,11 @@
 //! of a four-lane group for twice the scenarios. Each of those is one IEEE operation per
 //! lane (or exact bit manipulation), the operation the four-lane type performs, so a lane
 //! gives the bits of the scalar loop; the comparison predicates are `wide`'s (ordered,
-//! except `!=`), and selections and masks behave as its blends do on comparison masks.
+//! except `!=`), and selections and masks behave as its blends do on comparison masks;
+//! min, max and clamp are `wide`'s and simba's definitions on those instructions.
 //!
-//! Every other method (simba's transcendental functions, rounding, min and max,
-//! horizontal reductions, ...) is not on the per-step path. It goes through the two
+//! Every other method (simba's transcendental functions, rounding, horizontal
+//! reductions, ...) is not on the per-step path. It goes through the two
 //! four-lane halves as [`Pair`] computes it, so it gives exactly what [`WideF64x8`] gives.
 //!
 //! Why only in such a build: the intrinsics are functions compiled with AVX-512 enabled,
@@ -412,8 +413,9 @@ impl SimdPartialOrd for Avx512F64x8 {
         self.select(Avx512Mask8(avx512!(_mm512_cmp_pd_mask::<_CMP_UNORD_Q>(other.0, other.0))), m)
     }
     #[inline(always)]
+    /// simba's definition, `min` then `max` (the sampled-data loop's saturation).
     fn simd_clamp(self, min: Self, max: Self) -> Self {
-        Self::from_pair(self.to_pair().simd_clamp(min.to_pair(), max.to_pair()))
+        self.simd_min(max).simd_max(min)
     }
     #[inline(always)]
     fn simd_horizontal_min(self) -> f64 {

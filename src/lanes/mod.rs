@@ -89,7 +89,8 @@ pub use pair::Pair;
 pub type WideF64x8 = Pair<WideF64x4>;
 
 /// A real number on `LANES` lanes (`SimdValue::LANES`): `f64` (one scenario),
-/// [`WideF64x4`] (four) or [`WideF64x8`] (eight).
+/// [`WideF64x4`] (four), [`WideF64x8`] (eight) or, in a build for AVX-512,
+/// `Avx512F64x8` (eight in one register).
 pub trait Real: SimdRealField<Element = f64> + Copy {
     /// Every lane `x`.
     fn splat_f64(x: f64) -> Self;
@@ -560,7 +561,7 @@ mod tests {
             mask.replace(3, true);
             assert_eq!(mask.bitmask(), 0b1000);
             assert!(mask.extract(3) && !mask.extract(2));
-            // the delegated methods are the pair's
+            // min, max, clamp and the methods through the halves give the pair's
             for (a, b) in [(x, y), (y, x), (x, x), (-x, x), (x, F64x8NaN())] {
                 let (pa, pb) = (a.to_pair(), b.to_pair());
                 same(a.simd_min(b), pa.simd_min(pb), "min");
@@ -568,6 +569,59 @@ mod tests {
             }
             same(x.simd_clamp(y, y + Avx512F64x8::one()), px.simd_clamp(py, py + WideF64x8::one()), "clamp");
             assert_eq!(x.simd_horizontal_sum().to_bits(), px.simd_horizontal_sum().to_bits());
+        }
+
+        /// The six comparisons, min, max, clamp, the masks' reductions and selections on
+        /// every pairing of special values (each lane against each other one, equal
+        /// lanes, both zeros, both infinities, NaN on either side), against the two-halves
+        /// type and against the scalar comparisons.
+        #[test]
+        fn comparisons_and_masks_on_every_pairing_of_special_values() {
+            let v = [0.0, -0.0, 1.0, -1.0, f64::INFINITY, f64::NEG_INFINITY, f64::NAN, 1e-310];
+            let a = Avx512F64x8::from_array(v);
+            let pa = a.to_pair();
+            for shift in 0..8 {
+                let w: [f64; 8] = std::array::from_fn(|i| v[(i + shift) % 8]);
+                let b = Avx512F64x8::from_array(w);
+                let pb = b.to_pair();
+                let scalar = |f: fn(f64, f64) -> bool| (0..8).fold(0u64, |m, i| m | u64::from(f(v[i], w[i])) << i);
+                let masks = [
+                    (a.simd_gt(b), pa.simd_gt(pb), scalar(|x, y| x > y)),
+                    (a.simd_lt(b), pa.simd_lt(pb), scalar(|x, y| x < y)),
+                    (a.simd_ge(b), pa.simd_ge(pb), scalar(|x, y| x >= y)),
+                    (a.simd_le(b), pa.simd_le(pb), scalar(|x, y| x <= y)),
+                    (a.simd_eq(b), pa.simd_eq(pb), scalar(|x, y| x == y)),
+                    (a.simd_ne(b), pa.simd_ne(pb), scalar(|x, y| x != y)),
+                ];
+                for (k, (m, pm, s)) in masks.iter().enumerate() {
+                    assert_eq!((m.bitmask(), pm.bitmask()), (*s, *s), "shift {shift}, comparison {k}");
+                    assert_eq!((m.all(), m.any(), m.none()), (pm.all(), pm.any(), pm.none()), "shift {shift}, {k}");
+                    assert_eq!((m.and(), m.or(), m.xor()), (pm.and(), pm.or(), pm.xor()), "shift {shift}, {k}");
+                    same(a.select(*m, b), pa.select(*pm, pb), "select");
+                    let other = masks[(k + 1) % masks.len()];
+                    assert_eq!(m.select(other.0, !*m).bitmask(), pm.select(other.1, !*pm).bitmask());
+                    assert_eq!(
+                        m.if_else(|| a, || b).to_array().map(f64::to_bits),
+                        a.select(*m, b).to_array().map(f64::to_bits)
+                    );
+                }
+                same(a.simd_min(b), pa.simd_min(pb), "min");
+                same(a.simd_max(b), pa.simd_max(pb), "max");
+                same(a.simd_clamp(b, b), pa.simd_clamp(pb, pb), "clamp");
+                same(
+                    a.simd_clamp(a.simd_min(b), a.simd_max(b)),
+                    pa.simd_clamp(pa.simd_min(pb), pa.simd_max(pb)),
+                    "clamp",
+                );
+            }
+            // a mask with every lane set
+            let finite = Avx512F64x8::from_array([1.0, -2.0, 0.0, -0.0, 1e300, -1e-300, 5.0, 7.0]);
+            let all = finite.simd_lt(Avx512F64x8::splat(f64::INFINITY));
+            assert!(all.all() && all.and() && all.any() && !all.none() && !all.xor());
+            assert_eq!(all.bitmask(), 0xff);
+            assert!(avx512::Avx512Mask8::splat(true).all() && avx512::Avx512Mask8::splat(false).none());
+            // square roots of negatives, zeros of both signs and infinities
+            same(a.simd_sqrt(), pa.simd_sqrt(), "sqrt");
         }
 
         /// NaN in every lane but the first two (-0.0 and +0.0).

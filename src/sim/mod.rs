@@ -680,7 +680,7 @@ pub fn fly_observed<O: Observer>(
 pub const LANE_GROUP: usize = if cfg!(all(target_arch = "x86_64", target_feature = "avx512f")) { 8 } else { 4 };
 
 /// The most scenarios one lane group flies: eight. In the shipped x86-64-v3 build, as two
-/// four-lane groups interleaved in one instruction stream ([`WideF64x8`]), which gives the
+/// four-lane groups interleaved in one instruction stream ([`crate::lanes::WideF64x8`]), which gives the
 /// same bits as four but measured slower (README, "Benchmarks, profile and step size"), so
 /// it is flown only when `PROX_MC_LANE_WIDTH=8` asks for it, and always in x86-64-v3 code
 /// (no AVX-512 copy). In a build for AVX-512, in one 512-bit register
@@ -710,10 +710,11 @@ pub fn lane_width() -> Result<usize, String> {
         .clone()
 }
 
-/// The instruction set the four-lane flight loop runs on. The binary is built for
+/// The instruction set the four-lane flight loop runs on. The shipped binary is built for
 /// x86-64-v3 (AVX2, FMA; `.cargo/config.toml`); its four-lane loop is compiled a second
 /// time with AVX-512 enabled ([`fly_loop_v4`]), which it flies where the CPU has it.
-/// Both give the same bits.
+/// Both give the same bits. (In a build for AVX-512 both copies are AVX-512 code, and its
+/// default lane groups of eight fly neither.)
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum InstructionSet {
     /// the build's own: AVX2 and FMA, 16 vector registers
@@ -780,7 +781,8 @@ pub fn instruction_set() -> Result<InstructionSet, (String, &'static str)> {
 }
 
 /// Fly up to [`MAX_LANE_GROUP`] scenarios with the same `spec` in lockstep, one per SIMD lane
-/// ([`WideF64x4`] for up to four, [`WideF64x8`] for more), and score each. Every lane
+/// ([`WideF64x4`] for up to four; for more, [`crate::lanes::WideF64x8`], or in a build for
+/// AVX-512 `lanes::Avx512F64x8`), and score each. Every lane
 /// performs the operations of [`fly`] on its scenario (the arithmetic and the kernels of
 /// `crate::transcendental` on all lanes at once; chi's `exp` shared), so each record is
 /// bit for bit the record [`fly`] returns. A lane that diverges is recorded and then held

@@ -829,7 +829,7 @@ fn a_lane_group_panic_that_no_run_repeats_alone_is_reported_and_its_rows_kept() 
     assert_eq!(a.status.code(), b.status.code(), "{}", stderr(&b));
     let err = stderr(&b);
     // the group that holds run 5: 4-7 with four lanes, 0-7 with eight (a build for AVX-512)
-    let width = prox_mc::sim::LANE_GROUP as u64;
+    let width = prox_mc::sim::lane_width().unwrap() as u64;
     let group: Vec<String> = (5 / width * width..(5 / width + 1) * width).map(|r| r.to_string()).collect();
     let group = format!("warning: the lane group of runs {} (", group.join(", "));
     assert_eq!(err.matches(&group).count(), 2, "{err}");

@@ -251,7 +251,8 @@ fn sim_refuses_a_campaign_without_a_nominal_scenario() {
 /// The start-up CPU check (src/cpu_guard.rs), on emulated CPUs: a build for
 /// x86-64-v3 started on a CPU without AVX (Nehalem), without AVX2 and BMI (Sandy Bridge)
 /// or without BMI2 and MOVBE (AMD Piledriver, `Opteron_G5`) exits 4 with the message and
-/// nothing on stdout, and runs on a Haswell; a baseline build runs on all four. Needs
+/// nothing on stdout, and runs on a Haswell; a baseline build runs on all four, and a build
+/// for AVX-512 on none (exit 4, its own message). Needs
 /// `qemu-x86_64` (Debian package qemu-user); without it the test says so and checks
 /// only the native CPU.
 #[test]
@@ -268,9 +269,15 @@ fn a_cpu_without_the_build_s_instructions_is_told_so_and_exits_4() {
     };
     assert!(probe.status.success());
     let v3 = cfg!(target_feature = "avx2");
+    // a build for AVX-512 runs on none of them (qemu's CPUs have no AVX-512)
+    let v4 = cfg!(target_feature = "avx512f");
     for (cpu, has_v3) in [("Nehalem", false), ("SandyBridge", false), ("Opteron_G5", false), ("Haswell", true)] {
         let o = Command::new("qemu-x86_64").args(["-cpu", cpu, bin, "--version"]).output().unwrap();
-        if has_v3 || !v3 {
+        if v4 {
+            assert_eq!(o.status.code(), Some(4), "{cpu}: {}", stderr(&o));
+            assert!(o.stdout.is_empty(), "{cpu}");
+            assert!(stderr(&o).contains("built for AVX-512"), "{cpu}: {}", stderr(&o));
+        } else if has_v3 || !v3 {
             assert_eq!(o.status.code(), Some(0), "{cpu}: {}", stderr(&o));
             assert!(String::from_utf8_lossy(&o.stdout).starts_with("prox-mc "), "{cpu}");
         } else {
