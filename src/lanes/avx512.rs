@@ -343,20 +343,7 @@ impl FromPrimitive for Avx512F64x8 {
 
 impl Field for Avx512F64x8 {}
 
-impl SubsetOf<Avx512F64x8> for Avx512F64x8 {
-    #[inline(always)]
-    fn to_superset(&self) -> Self {
-        *self
-    }
-    #[inline(always)]
-    fn from_superset_unchecked(element: &Self) -> Self {
-        *element
-    }
-    #[inline(always)]
-    fn is_in_subset(_: &Self) -> bool {
-        true
-    }
-}
+subset_of_itself!(Avx512F64x8);
 
 /// A scalar as every lane, as simba embeds it in its own SIMD types.
 macro_rules! scalar_subset {

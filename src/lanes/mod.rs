@@ -78,6 +78,26 @@ macro_rules! real_field_constants {
     };
 }
 
+/// simba's `SubsetOf<Self>` of a lane type: every value is its own superset.
+macro_rules! subset_of_itself {
+    ($T:ty) => {
+        impl SubsetOf<$T> for $T {
+            #[inline(always)]
+            fn to_superset(&self) -> Self {
+                *self
+            }
+            #[inline(always)]
+            fn from_superset_unchecked(element: &Self) -> Self {
+                *element
+            }
+            #[inline(always)]
+            fn is_in_subset(_: &Self) -> bool {
+                true
+            }
+        }
+    };
+}
+
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
 pub mod avx512;
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]

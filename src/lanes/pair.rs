@@ -216,20 +216,7 @@ impl<T: FromPrimitive + Copy> FromPrimitive for Pair<T> {
 
 impl Field for Pair<T4> {}
 
-impl<T: Copy> SubsetOf<Pair<T>> for Pair<T> {
-    #[inline(always)]
-    fn to_superset(&self) -> Self {
-        *self
-    }
-    #[inline(always)]
-    fn from_superset_unchecked(element: &Self) -> Self {
-        *element
-    }
-    #[inline(always)]
-    fn is_in_subset(_: &Self) -> bool {
-        true
-    }
-}
+subset_of_itself!(Pair<T4>);
 
 /// A scalar as every lane of a pair, as simba embeds it in its own SIMD types.
 macro_rules! scalar_subset {
